@@ -1,4 +1,4 @@
-"""Command line of the package: ``python -m wheelrail_env {simulate,conditions} ...``."""
+"""Command line of the package: ``python -m wheelrail_env {simulate,paper,conditions} ...``."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from typing import Sequence
 
 from .creep import RAIL_CONDITIONS
 from .errors import WheelrailError
+from .paper import PaperConfig, reproduce, table1_markdown, write_outputs
 from .simulate import SimulationConfig, config_dict, simulate
 from .track import ALIGNMENT_SPECTRUM_NAMES
 
@@ -41,9 +42,47 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
 
+    add_paper_arguments(commands.add_parser(
+        "paper", help="regenerate the paper's Figs. 6-9 and Table 1",
+        description="Regenerate the seed paper's Figures 6-9 and Table 1 from the nonlinear plant on a "
+                    "synthesised track, seen by the four-filter bank: PNG figures, table1.json, "
+                    "figures.json, table1.md and summary.json in --out."))
+
     commands.add_parser("conditions", help="list the catalogue of rail conditions",
                         description="List the named rail conditions with their peak adhesion and source.")
     return parser
+
+
+def add_paper_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of the paper reproduction (shared with ``evaluate.py --paper``)."""
+    defaults = PaperConfig()
+    parser.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder (default runs/paper)")
+    parser.add_argument("--seed", type=int, default=defaults.seed, help="seed of tracks and sensor noise")
+    parser.add_argument("--seconds", type=float, default=defaults.seconds, help="length of each run, s")
+    parser.add_argument("--repeats", type=int, default=defaults.repeats,
+                        help="independent runs per curve, averaged in Table 1")
+    parser.add_argument("--filter3", default=defaults.filter3,
+                        help="design curve of filter 3 (default C_D; the paper's Table 1 suggests C_H)")
+    parser.add_argument("--track", default=defaults.track, choices=ALIGNMENT_SPECTRUM_NAMES,
+                        help="alignment irregularity spectrum")
+    parser.add_argument("--band-limit", type=float, default=defaults.band_limit,
+                        help="band limit of the residuals, Hz; 0 for the raw innovations")
+    parser.add_argument("--no-plot", action="store_true", help="skip the PNG figures")
+
+
+def run_paper(args: argparse.Namespace) -> None:
+    """Reproduce the paper with the parsed options; print Table 1 and what was written."""
+    config = PaperConfig(seed=args.seed, seconds=args.seconds, repeats=args.repeats, filter3=args.filter3,
+                         track=args.track, band_limit=args.band_limit or None)
+    result = reproduce(config)
+    written = write_outputs(result, args.out, plots=not args.no_plot)
+    print(f"Table 1: mean normalised RMS residual at the saturation region ({config.saturation_ratio:.0%} of "
+          f"peak), {config.repeats} run(s) of {config.seconds:g} s per curve, filter 3 on {config.filter3}")
+    print(table1_markdown(result))
+    print("Figures 6-9 (mean residual of filters 1-4): " + "; ".join(
+        f"{key} {' '.join(f'{v:.3f}' for v in values)} (best {result.best_filter(key)})"
+        for key, values in result.figures.items()))
+    print(f"wrote {len(written)} files in {args.out}")
 
 
 def _simulate(args: argparse.Namespace) -> None:
@@ -85,6 +124,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "simulate":
             _simulate(args)
+        elif args.command == "paper":
+            run_paper(args)
         else:
             _conditions()
     except (WheelrailError, ValueError, KeyError) as error:

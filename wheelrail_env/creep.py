@@ -245,6 +245,21 @@ class CreepCurve(ABC):
         """Creepage (-) at which the peak adhesion is reached: the start of saturation."""
         return self.peak(speed)[0]
 
+    def creepage_at(self, adhesion: float, speed: float | None = None) -> float:
+        """The creepage (-) on the rising branch, 0 <= lambda <= peak creepage, where mu(lambda) = ``adhesion``.
+
+        Raises ParameterError unless 0 <= adhesion <= the peak adhesion.
+        """
+        peak_creepage, peak_adhesion = self.peak(speed)
+        _require(math.isfinite(adhesion) and 0.0 <= adhesion <= peak_adhesion,
+                 f"adhesion {adhesion!r} is outside [0, {peak_adhesion:.4g}], the range of curve {self.name!r}")
+        if adhesion == 0.0:
+            return 0.0
+        if adhesion == peak_adhesion:
+            return peak_creepage
+        return float(brentq(lambda lam: float(self.adhesion(lam, speed)) - adhesion, 0.0, peak_creepage,
+                            xtol=1e-15, rtol=1e-14))
+
 
 @dataclass(frozen=True)
 class PolachCurve(CreepCurve):

@@ -29,3 +29,12 @@ class SpeedRangeError(WheelrailError, ValueError):
 
 class InputShapeError(WheelrailError, ValueError):
     """An array argument has the wrong shape or holds NaN or infinite values."""
+
+
+class DesignError(WheelrailError, ValueError):
+    """A filter cannot be designed at the requested point: (A, C) not detectable, or no stabilising Riccati
+    solution. The message names the design point and the offending mode."""
+
+
+class InvalidSampleError(InputShapeError):
+    """A sensor sample holds NaN or infinity and the consumer was asked to refuse such samples."""

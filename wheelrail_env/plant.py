@@ -31,7 +31,6 @@ from typing import Sequence
 
 import numpy as np
 from numba import njit
-from scipy.optimize import brentq
 
 from ._jit import FAST
 from .creep import CreepCurve, creep_curve, secant_kernel
@@ -318,15 +317,12 @@ def steady_traction_state(params: WheelsetParams, curve: CreepCurve | str, torqu
     speed = params.speed if speed is None else float(speed)
     force_per_wheel = torque / (2.0 * params.wheel_radius)
     target = force_per_wheel / params.normal_load
-    peak_creepage, peak_adhesion = curve.peak(speed)
+    peak_adhesion = curve.peak_adhesion(speed)
     if abs(target) >= peak_adhesion:
         raise ParameterError(
             f"torque {torque:.4g} N m needs adhesion {abs(target):.4g}, above the peak {peak_adhesion:.4g} "
             f"of curve {curve.name!r}: no steady state exists")
-    creepage = 0.0
-    if target != 0.0:
-        creepage = brentq(lambda lam: float(curve.adhesion(lam, speed)) - abs(target), 0.0, peak_creepage,
-                          xtol=1e-15, rtol=1e-14) * np.sign(target)
+    creepage = curve.creepage_at(abs(target), speed) * np.sign(target)
     state = np.zeros(N_STATES)
     state[V] = speed
     omega = speed * (1.0 + creepage) / params.wheel_radius

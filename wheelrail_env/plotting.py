@@ -1,4 +1,4 @@
-"""PNG figures of a simulation run (matplotlib, headless Agg backend)."""
+"""PNG figures: a simulation run, and the paper's residual figures (matplotlib, headless Agg backend)."""
 
 from __future__ import annotations
 
@@ -63,5 +63,38 @@ def plot_simulation(record: SimulationRecord, path: Path) -> None:
     axis.set_title(f"peak {peak_adhesion:.3f} at creepage {peak_creepage:.4f}", fontsize=9)
     axis.legend(loc="lower right", fontsize=8)
 
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_paper_figure(time: np.ndarray, residuals: np.ndarray, labels: tuple[str, ...], title: str, path: Path,
+                      settle_seconds: float) -> None:
+    """One of the paper's Figs. 6-9: each filter's normalised RMS residual over time."""
+    figure, axis = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
+    for index, label in enumerate(labels):
+        axis.plot(time, residuals[:, index], lw=1.0, label=label)
+    axis.axvspan(0.0, settle_seconds, color="0.92", label="settling (not averaged)")
+    axis.set_xlabel("time (s)")
+    axis.set_ylabel("normalised RMS residual (-)")
+    axis.set_ylim(bottom=0.0)
+    axis.set_title(title)
+    axis.legend(loc="upper right", fontsize=8, ncol=3)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_table1(table: dict[str, list[float]], labels: tuple[str, ...], path: Path) -> None:
+    """Table 1 as grouped bars: mean residual of each filter for each curve."""
+    names = list(table)
+    values = np.array([table[name] for name in names])
+    figure, axis = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+    width = 0.8 / len(labels)
+    for index, label in enumerate(labels):
+        axis.bar(np.arange(len(names)) + (index - (len(labels) - 1) / 2) * width, values[:, index], width,
+                 label=label)
+    axis.set_xticks(np.arange(len(names)), names)
+    axis.set_ylabel("mean normalised RMS residual (-)")
+    axis.set_title("Table 1: residual of each filter at the saturation region of each curve")
+    axis.legend(fontsize=8)
     figure.savefig(path, dpi=110)
     plt.close(figure)
