@@ -5,6 +5,9 @@ for each rail condition it runs the nonlinear wheelset on a synthesised track un
 fraction of the condition's peak adhesion, and reports where the wheelset operates on its creep curve and
 how strongly the lateral dynamics respond, the raw material that the multiple-model filters will read.
 Writes ``report.json``, ``report.csv`` and ``creep_curves.png`` in ``--out``.
+
+``python evaluate.py --paper`` instead regenerates the seed paper's Figures 6-9 and Table 1 through the
+four-filter bank (the same as ``python -m wheelrail_env paper``; see docs/filters.md).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from wheelrail_env import PAPER_CURVES, RAIL_CONDITIONS, SimulationConfig, WheelrailError, simulate
+from wheelrail_env.cli import add_paper_arguments, run_paper
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -32,7 +36,25 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--track", default="fra4", help="alignment spectrum (fra1..fra6, erri-low, erri-high)")
     parser.add_argument("--seed", type=int, default=0, help="seed of tracks and sensor noise")
     parser.add_argument("--out", type=Path, default=Path("runs/report"), help="output folder")
+    parser.add_argument("--paper", action="store_true",
+                        help="regenerate the paper's Figs. 6-9 and Table 1 instead; then the options are those of "
+                             "'python -m wheelrail_env paper --help' (--out, --seed, --seconds, --repeats, "
+                             "--filter3, --track, --band-limit, --no-plot)")
     return parser
+
+
+def _paper(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="evaluate.py --paper",
+                                     description="Regenerate the seed paper's Figures 6-9 and Table 1.")
+    parser.add_argument("--paper", action="store_true", help="(this mode)")
+    add_paper_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        run_paper(args)
+    except (WheelrailError, ValueError, KeyError) as error:
+        print(f"error: {error.args[0] if isinstance(error, KeyError) else error}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def _plot(records, path: Path) -> None:
@@ -61,6 +83,9 @@ def _plot(records, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--paper" in argv:
+        return _paper(argv)
     args = _parser().parse_args(argv)
     names = list(RAIL_CONDITIONS) if args.conditions == ["all"] else args.conditions
     try:

@@ -3,6 +3,9 @@ gives the paper's qualitative result (filter 1 best at C_A's saturation, filter 
 lowest adhesion, filter 4 in C_A's linear region); the outputs have the documented schema; runs are seeded."""
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +110,12 @@ def test_command_writes_table_and_figures(tmp_path, capsys):
 def test_command_refuses_an_unknown_filter3_curve(tmp_path, capsys):
     assert main(["paper", "--out", str(tmp_path), "--filter3", "C_Z"]) == 2
     assert capsys.readouterr().err.startswith("error: unknown rail condition 'C_Z'")
+
+
+def test_evaluate_paper_option_runs_the_reproduction(tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    completed = subprocess.run([sys.executable, str(root / "evaluate.py"), "--paper", "--out", str(tmp_path),
+                                "--seconds", "6", "--repeats", "1", "--no-plot"], capture_output=True, text=True,
+                               cwd=root, timeout=300)
+    assert completed.returncode == 0, completed.stderr
+    assert json.loads((tmp_path / "table1.json").read_text()).keys() == set(PAPER_CURVES)

@@ -17,11 +17,23 @@ from .creep import (
     rail_condition,
 )
 from .errors import (
+    DesignError,
     InputShapeError,
+    InvalidSampleError,
     ParameterError,
     SpeedRangeError,
     UnknownConditionError,
     WheelrailError,
+)
+from .filters import (
+    BankOutput,
+    BankSetup,
+    DesignPoint,
+    FilterBank,
+    KalmanBucyFilter,
+    design_bank,
+    design_filter,
+    paper_designs,
 )
 from .linear import reformulated_model, small_signal_model
 from .params import WheelsetParams
@@ -35,7 +47,9 @@ __version__ = "0.1.0"
 __all__ = [
     "PAPER_CURVES", "RAIL_CONDITIONS", "CreepCurve", "ExponentialCurve", "PolachCurve", "creep_coefficients",
     "creep_curve", "creep_forces", "rail_condition", "InputShapeError", "ParameterError", "SpeedRangeError",
-    "UnknownConditionError", "WheelrailError", "reformulated_model", "small_signal_model", "WheelsetParams",
+    "UnknownConditionError", "WheelrailError", "DesignError", "InvalidSampleError", "BankOutput", "BankSetup",
+    "DesignPoint", "FilterBank", "KalmanBucyFilter", "design_bank", "design_filter", "paper_designs",
+    "reformulated_model", "small_signal_model", "WheelsetParams",
     "WheelsetPlant", "max_stable_step", "state_derivative", "steady_traction_state", "Sensors", "SensorSpec",
     "SimulationConfig", "simulate", "TrackProfile", "alignment_spectrum", "synthesise", "__version__",
 ]
