@@ -17,7 +17,8 @@ import time
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from wheelrail_env.filters import FilterBank, design_bank
+from wheelrail_env.bank import FilterBank
+from wheelrail_env.filters import design_bank
 from wheelrail_env.simulate import SimulationConfig, simulate
 
 

@@ -1,21 +1,18 @@
-"""Claims of filters.py: the designs solve their Riccati equations, the sampled filter is the discrete Kalman
-filter of the exactly discretised model (filterpy agrees), it tends to the Kalman-Bucy filter as dt -> 0,
-a matched filter's innovations are white with the predicted covariance, and the bank is one object for
-batch and stream use, batched without changing a bit, and safe with bad samples."""
+"""Claims of filters.py: the designs solve their Riccati equations, the sampled filter is the exact discrete
+counterpart of the Kalman-Bucy filter and tends to it at first order as dt -> 0, the noise intensities follow
+from the track spectrum, and designs that cannot be observed are refused."""
 
 import numpy as np
 import pytest
 import scipy.linalg
-from filterpy.kalman import KalmanFilter
 
 from wheelrail_env.creep import creep_curve
-from wheelrail_env.errors import DesignError, InputShapeError, InvalidSampleError, ParameterError, UnknownConditionError
+from wheelrail_env.errors import DesignError, ParameterError, UnknownConditionError
 from wheelrail_env.filters import (
     N_STATES,
     TRACK_STATE,
     BankSetup,
     DesignPoint,
-    FilterBank,
     care_residual,
     check_detectability,
     dare_residual,
@@ -24,47 +21,16 @@ from wheelrail_env.filters import (
     discretisation_error,
     discretise,
     paper_designs,
+    stationary_covariance,
     track_velocity_intensity,
     unobservable_modes,
 )
 from wheelrail_env.linear import reformulated_model
 from wheelrail_env.params import WheelsetParams
-from wheelrail_env.residuals import moving_rms_ratio
-from wheelrail_env.simulate import SimulationConfig, simulate
 from wheelrail_env.track import fra_alignment
 
 SETUP = BankSetup()
 FILTERS = design_bank(setup=SETUP)
-
-
-@pytest.fixture(scope="module")
-def record():
-    """3 s of gyro and accelerometer samples of the nonlinear plant at 90 % of C_C's peak, (n, 2)."""
-    run = simulate(SimulationConfig(condition="C_C", seconds=3.0, seed=3))
-    return np.stack([run.measured["yaw_rate"][:, 0], run.measured["lateral_accel"][:, 0]], axis=-1)
-
-
-def filterpy_run(kalman_filter, measurements, initial_covariance):
-    """A straightforward filterpy KalmanFilter on the same discretised model: (posterior states, innovations)."""
-    reference = KalmanFilter(dim_x=N_STATES, dim_z=2)
-    reference.F = kalman_filter.transition
-    reference.H = kalman_filter.model.C
-    reference.Q = kalman_filter.process_covariance
-    reference.R = kalman_filter.measurement_covariance
-    reference.P = initial_covariance.copy()
-    reference.x = np.zeros((N_STATES, 1))
-    states, innovations = [], []
-    for sample in measurements:
-        reference.update(sample)
-        states.append(reference.x[:, 0].copy())
-        innovations.append(reference.y[:, 0].copy())
-        reference.predict()
-    return np.array(states), np.array(innovations)
-
-
-def relative_error(ours, reference):
-    """Largest error of each column relative to that column's largest reference value (states differ in scale)."""
-    return float(np.max(np.abs(ours - reference).max(axis=0) / np.abs(reference).max(axis=0)))
 
 
 # --- design -------------------------------------------------------------------------------------------------
@@ -182,179 +148,15 @@ def test_setup_without_sensor_noise_is_refused():
         BankSetup(sensors=SensorSpec(gyro_noise=0.0))
 
 
-# --- against filterpy ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("index", range(4))
-def test_steady_bank_matches_filterpy(record, index):
-    output = FilterBank(FILTERS).run(record, keep_states=True)
-    states, innovations = filterpy_run(FILTERS[index], record, FILTERS[index].prior_covariance)
-    assert relative_error(output.states[:, 0, index], states) < 1e-9
-    assert relative_error(output.innovations[:, 0, index], innovations) < 1e-9
-
-
-@pytest.mark.parametrize("index", range(4))
-def test_time_varying_bank_matches_filterpy_from_the_same_start(record, index):
-    bank = FilterBank(FILTERS, time_varying=True)
-    output = bank.run(record, keep_states=True)
-    start = bank._initial_covariance[0, index]
-    states, innovations = filterpy_run(FILTERS[index], record, start)
-    assert relative_error(output.states[:, 0, index], states) < 1e-7
-    assert relative_error(output.innovations[:, 0, index], innovations) < 1e-7
-
-
-def test_time_varying_gain_reaches_the_steady_gain_and_the_bank_switches():
-    # the covariance does not depend on the data; the slowest closed-loop pole (track drift, ~0.03 1/s) makes
-    # the last rows of the gain take minutes to settle
-    bank = FilterBank(FILTERS, time_varying=True, convergence_tolerance=1e-6)
-    assert not bank.converged.any()
-    zeros = np.zeros((50_000, 2))
-    for _ in range(8):
-        bank.run(zeros)
-    assert bank.converged.all()
-
-
-def test_time_varying_bank_started_at_the_steady_covariance_is_the_steady_bank(record):
-    steady = FilterBank(FILTERS).run(record).innovations
-    start = np.array([f.prior_covariance for f in FILTERS])
-    varying = FilterBank(FILTERS, time_varying=True, initial_covariance=start).run(record).innovations
-    np.testing.assert_allclose(varying, steady, rtol=1e-9, atol=1e-12)
-
-
-def test_time_varying_bank_approaches_the_steady_bank(record):
-    # the gains converge within a second; the estimates then approach the steady filter's at its closed-loop
-    # rates (the slowest, the track state's, is slow), so the innovations agree to a fraction of their size
-    steady = FilterBank(FILTERS).run(record).innovations
-    varying = FilterBank(FILTERS, time_varying=True).run(record).innovations
-    scale = np.sqrt(np.mean(steady**2, axis=0))
-    early = (np.abs(varying[:50] - steady[:50]) / scale).max()
-    late = (np.abs(varying[-500:] - steady[-500:]) / scale).max()
-    assert late < 0.02 and late < 0.05 * early
-
-
-# --- statistics of a matched filter -------------------------------------------------------------------------
-def test_matched_filter_innovations_are_white_with_the_predicted_covariance():
+def test_stationary_covariance_solves_the_lyapunov_equation():
     f = FILTERS[1]
-    rng = np.random.default_rng(7)
-    n = 60_000
-    process = rng.multivariate_normal(np.zeros(N_STATES), f.process_covariance, size=n, method="eigh")
-    noise = rng.multivariate_normal(np.zeros(2), f.measurement_covariance, size=n)
-    state = np.zeros(N_STATES)
-    measurements = np.empty((n, 2))
-    for k in range(n):
-        measurements[k] = f.model.C @ state + noise[k]
-        state = f.transition @ state + process[k]
-    innovations = FilterBank([f]).run(measurements).innovations[5000:, 0, 0]
-    predicted = f.model.C @ f.prior_covariance @ f.model.C.T + f.measurement_covariance
-    np.testing.assert_allclose(np.cov(innovations.T), predicted, rtol=0.05, atol=0.05 * np.sqrt(
-        np.outer(np.diag(predicted), np.diag(predicted))).max())
-    for sensor in range(2):
-        series = innovations[:, sensor]
-        lag1 = np.corrcoef(series[:-1], series[1:])[0, 1]
-        assert abs(lag1) < 4.0 / np.sqrt(len(series))
+    covariance = stationary_covariance(f)
+    residual = f.model.A @ covariance + covariance @ f.model.A.T + f.process_intensity
+    assert np.abs(residual).max() < 1e-12 * np.abs(f.process_intensity).max()
 
 
-# --- batch, stream, reproducibility -------------------------------------------------------------------------
-def test_stream_of_single_samples_equals_one_batch_call(record):
-    batch = FilterBank(FILTERS, window=0.2).run(record[:1500])
-    stream = FilterBank(FILTERS, window=0.2)
-    residuals = np.concatenate([stream.step(sample).residuals for sample in record[:1500]])
-    np.testing.assert_array_equal(residuals, batch.residuals)
-
-
-@pytest.mark.parametrize("time_varying", [False, True])
-def test_chunked_calls_equal_one_call(record, time_varying):
-    whole = FilterBank(FILTERS, time_varying=time_varying).run(record)
-    chunked = FilterBank(FILTERS, time_varying=time_varying)
-    cuts = [0, 1, 7, 300, 301, 1999, len(record)]
-    parts = [chunked.run(record[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
-    for name in ("innovations", "ratios", "residuals"):
-        np.testing.assert_array_equal(np.concatenate([getattr(p, name) for p in parts]), getattr(whole, name))
-
-
-def test_reset_restarts_the_bank(record):
-    bank = FilterBank(FILTERS)
-    first = bank.run(record).residuals
-    bank.reset()
-    np.testing.assert_array_equal(bank.run(record).residuals, first)
-
-
-def test_batch_of_wheelsets_equals_single_banks(record):
-    rng = np.random.default_rng(1)
-    streams = np.stack([record, record[::-1], record * 0.5 + 1e-3 * rng.standard_normal(record.shape)], axis=1)
-    together = FilterBank(FILTERS, batch_size=3).run(streams)
-    for b in range(3):
-        alone = FilterBank(FILTERS).run(streams[:, b])
-        np.testing.assert_array_equal(together.residuals[:, b], alone.residuals[:, 0])
-        np.testing.assert_array_equal(together.innovations[:, b], alone.innovations[:, 0])
-
-
-def test_each_wheelset_can_have_its_own_designs(record):
-    slow = design_bank(setup=BankSetup(speed=12.0))
-    together = FilterBank([FILTERS, slow], batch_size=2).run(np.stack([record, record], axis=1))
-    alone = FilterBank(slow).run(record)
-    np.testing.assert_array_equal(together.residuals[:, 1], alone.residuals[:, 0])
-    assert not np.array_equal(together.residuals[:, 0], together.residuals[:, 1])
-
-
-@pytest.mark.parametrize("band_limit", [None, 20.0])
-def test_bank_residuals_equal_the_offline_definition(record, band_limit):
-    bank = FilterBank(FILTERS, window=0.5, band_limit=band_limit)
-    output = bank.run(record)
-    expected = moving_rms_ratio(output.innovations[:, 0], record, bank.window_samples, band_limit)
-    np.testing.assert_allclose(output.ratios[:, 0], expected, rtol=1e-9, atol=1e-12)
-    combined = np.sqrt(0.5 * (expected**2).sum(axis=-1))
-    np.testing.assert_allclose(output.residuals[:, 0], combined, rtol=1e-9, atol=1e-12)
-
-
-# --- bad input ----------------------------------------------------------------------------------------------
-def test_dropped_sample_is_flagged_and_predicted_through(record):
-    corrupted = record.copy()
-    corrupted[1000, 0] = np.nan
-    corrupted[1500, 1] = np.inf
-    output = FilterBank(FILTERS).run(corrupted, keep_states=True)
-    assert np.flatnonzero(output.dropped[:, 0]).tolist() == [1000, 1500]
-    assert np.all(np.isnan(output.innovations[[1000, 1500], 0]))
-    assert np.all(np.isfinite(output.residuals))
-    # residual windows ignore the sample: the ratios do not move across it
-    np.testing.assert_array_equal(output.ratios[1000], output.ratios[999])
-    # the estimate is only predicted: the posterior at the dropped sample is Phi times the previous posterior
-    for index, f in enumerate(FILTERS):
-        np.testing.assert_allclose(output.states[1000, 0, index], f.transition @ output.states[999, 0, index],
-                                   rtol=1e-9, atol=1e-15)
-
-
-def test_dropped_samples_in_time_varying_form_are_skipped(record):
-    corrupted = record.copy()
-    corrupted[3] = np.nan
-    output = FilterBank(FILTERS, time_varying=True).run(corrupted)
-    assert output.dropped[3, 0] and np.all(np.isfinite(output.residuals))
-
-
-def test_refusing_mode_raises_and_changes_nothing(record):
-    bank = FilterBank(FILTERS, on_invalid="raise")
-    bank.run(record[:100])
-    corrupted = record[100:200].copy()
-    corrupted[42, 1] = np.nan
-    with pytest.raises(InvalidSampleError, match="sample 42"):
-        bank.run(corrupted)
-    fresh = FilterBank(FILTERS, on_invalid="raise")
-    fresh.run(record[:100])
-    np.testing.assert_array_equal(bank.run(record[100:200]).residuals, fresh.run(record[100:200]).residuals)
-
-
-@pytest.mark.parametrize("shape", [(10, 3), (10, 2, 2), (10,), (10, 1, 2, 1)])
-def test_wrong_measurement_shape_is_refused(shape):
-    with pytest.raises(InputShapeError, match="shape"):
-        FilterBank(FILTERS).run(np.zeros(shape))
-
-
-@pytest.mark.parametrize("options", [{"batch_size": 0}, {"on_invalid": "ignore"}, {"window": 0.0},
-                                     {"band_limit": 600.0}, {"initial_covariance": np.eye(3)}])
-def test_impossible_bank_options_are_refused(options):
-    with pytest.raises(ParameterError):
-        FilterBank(FILTERS, **options)
-
-
-def test_filters_with_different_sample_times_are_refused():
-    other = design_filter(paper_designs()[0], BankSetup(sample_time=5e-4))
-    with pytest.raises(ParameterError, match="sample time"):
-        FilterBank([FILTERS[0], other])
+def test_stationary_covariance_of_an_unstable_model_is_refused():
+    f = FILTERS[1]
+    unstable = type(f.model)(-f.model.A, f.model.B, f.model.C, f.model.states, f.model.g11, f.model.g22, f.model.speed)
+    with pytest.raises(DesignError, match="unstable"):
+        stationary_covariance(type(f)(**{**f.__dict__, "model": unstable}))

@@ -5,6 +5,7 @@ the catalogue of rail conditions), :mod:`track` (irregularity spectra and synthe
 nonlinear wheelset, eqs. 1-9), :mod:`linear` (the small-signal models, eqs. 12-16) and :mod:`sensors`.
 """
 
+from .bank import BankOutput, FilterBank
 from .creep import (
     PAPER_CURVES,
     RAIL_CONDITIONS,
@@ -25,16 +26,7 @@ from .errors import (
     UnknownConditionError,
     WheelrailError,
 )
-from .filters import (
-    BankOutput,
-    BankSetup,
-    DesignPoint,
-    FilterBank,
-    KalmanBucyFilter,
-    design_bank,
-    design_filter,
-    paper_designs,
-)
+from .filters import BankSetup, DesignPoint, KalmanBucyFilter, design_bank, design_filter, paper_designs
 from .linear import reformulated_model, small_signal_model
 from .params import WheelsetParams
 from .plant import WheelsetPlant, max_stable_step, state_derivative, steady_traction_state

@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .bank import FilterBank
 from .creep import PAPER_CURVES, CreepCurve, creep_curve
 from .errors import ParameterError
-from .filters import SATURATION_RATIO, BankSetup, FilterBank, design_bank, paper_designs
+from .filters import SATURATION_RATIO, BankSetup, design_bank, paper_designs
 from .params import WheelsetParams
 from .plant import WheelsetPlant
 from .residuals import DEFAULT_BAND_LIMIT
