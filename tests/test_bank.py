@@ -6,6 +6,8 @@ batched without changing a bit, with residuals equal to their offline definition
 import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from wheelrail_env.bank import FilterBank
 from wheelrail_env.errors import InputShapeError, InvalidSampleError, ParameterError
@@ -14,6 +16,8 @@ from wheelrail_env.residuals import moving_rms_ratio
 from wheelrail_env.simulate import SimulationConfig, simulate
 
 FILTERS = design_bank()
+#: A smooth random 0.6 s stream (yaw rate, lateral acceleration) for the property-based tests.
+SHORT_RECORD = np.cumsum(np.random.default_rng(11).standard_normal((600, 2)), axis=0) * [1e-4, 1e-3]
 
 
 @pytest.fixture(scope="module")
@@ -222,3 +226,85 @@ def test_filters_with_different_sample_times_are_refused():
     other = design_filter(paper_designs()[0], BankSetup(sample_time=5e-4))
     with pytest.raises(ParameterError, match="sample time"):
         FilterBank([FILTERS[0], other])
+
+
+def test_residuals_keep_their_definition_across_the_switch_to_the_steady_loop(record):
+    # started at the steady covariance, the time-varying bank converges after one sample and hands its
+    # windows to the steady loop: the ratios must not notice
+    start = np.array([f.prior_covariance for f in FILTERS])
+    bank = FilterBank(FILTERS, window=0.5, time_varying=True, initial_covariance=start)
+    output = bank.run(record)
+    assert bank.converged.all()
+    expected = moving_rms_ratio(output.innovations[:, 0], record, bank.window_samples, bank.band_limit)
+    np.testing.assert_allclose(output.ratios[:, 0], expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("time_varying", [False, True])
+def test_residuals_with_a_dropped_sample_are_those_of_the_accepted_samples(record, time_varying):
+    corrupted = record.copy()
+    corrupted[300, 0] = np.nan
+    bank = FilterBank(FILTERS, window=0.2, time_varying=time_varying)
+    output = bank.run(corrupted)
+    assert bank.converged.all() != time_varying  # the time-varying bank never leaves its covariance loop here
+    assert np.all(np.isnan(output.innovations[300, 0]))
+    kept = ~output.dropped[:, 0]
+    expected = moving_rms_ratio(output.innovations[kept, 0], corrupted[kept], bank.window_samples, bank.band_limit)
+    np.testing.assert_allclose(output.ratios[kept, 0], expected, rtol=1e-9, atol=1e-12)
+
+
+def test_running_sums_recover_exactly_after_a_huge_sample():
+    # a huge square leaves rounding debris in a running sum; the exact refresh once a window removes it
+    rng = np.random.default_rng(2)
+    measurements = 1e-3 * rng.standard_normal((3000, 2))
+    measurements[10] = 1e6
+    bank = FilterBank(FILTERS, window=0.2, band_limit=None)
+    output = bank.run(measurements)
+    width = bank.window_samples
+
+    def exact(values):  # sum of the last `width` squares, summed afresh at every sample
+        squares = values**2
+        return np.array([squares[max(0, k - width + 1):k + 1].sum(axis=0) for k in range(len(values))])
+
+    expected = np.sqrt(exact(output.innovations[:, 0]) / exact(measurements)[:, None, :])
+    late = slice(5 * width, None)
+    np.testing.assert_allclose(output.ratios[late, 0], expected[late], rtol=1e-6)
+
+
+def test_convergence_is_judged_relative_to_each_gain_row():
+    # the first gain of a bank started 1 % off the steady covariance, judged as documented: row by row,
+    # relative to the steady gain's row
+    f = FILTERS[1]
+    start = 1.01 * f.prior_covariance
+    C, R = f.model.C, f.measurement_covariance
+    gain = start @ C.T @ np.linalg.inv(C @ start @ C.T + R)
+    change = np.abs(gain - f.discrete_gain).max(axis=1)
+    relative = (change / np.abs(f.discrete_gain).max(axis=1)).max()
+    for tolerance, expected in ((0.5 * relative, False), (2.0 * relative, True)):
+        bank = FilterBank([f], time_varying=True, initial_covariance=start, convergence_tolerance=tolerance)
+        bank.run(np.zeros((1, 2)))
+        assert bank.converged[0, 0] == expected
+
+
+# --- properties over random chunkings and corruptions -------------------------------------------------------
+@settings(max_examples=25, deadline=None)
+@given(cuts=st.lists(st.integers(min_value=0, max_value=600), max_size=6))
+def test_any_chunking_equals_one_call(cuts):
+    whole = FilterBank(FILTERS, window=0.05).run(SHORT_RECORD)
+    bank = FilterBank(FILTERS, window=0.05)
+    bounds = [0, *sorted(cuts), len(SHORT_RECORD)]
+    parts = [bank.run(SHORT_RECORD[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+    np.testing.assert_array_equal(np.concatenate([p.residuals for p in parts]), whole.residuals)
+
+
+@settings(max_examples=25, deadline=None)
+@given(bad=st.lists(st.tuples(st.integers(min_value=0, max_value=599), st.integers(min_value=0, max_value=1),
+                              st.sampled_from([np.nan, np.inf, -np.inf])), max_size=20))
+def test_any_corruption_is_flagged_exactly_and_never_reaches_the_residuals(bad):
+    data = SHORT_RECORD.copy()
+    for index, sensor, value in bad:
+        data[index, sensor] = value
+    output = FilterBank(FILTERS, window=0.05).run(data)
+    expected = sorted({index for index, _, _ in bad})
+    assert np.flatnonzero(output.dropped[:, 0]).tolist() == expected
+    assert np.all(np.isfinite(output.residuals)) and np.all(np.isfinite(output.ratios))
+    assert np.all(np.isnan(output.innovations[expected, 0]))

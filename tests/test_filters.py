@@ -160,3 +160,18 @@ def test_stationary_covariance_of_an_unstable_model_is_refused():
     unstable = type(f.model)(-f.model.A, f.model.B, f.model.C, f.model.states, f.model.g11, f.model.g22, f.model.speed)
     with pytest.raises(DesignError, match="unstable"):
         stationary_covariance(type(f)(**{**f.__dict__, "model": unstable}))
+
+
+def test_process_noise_follows_the_design_speed():
+    setup = BankSetup(speed=30.0)
+    f = design_filter(paper_designs()[1], setup)
+    q = track_velocity_intensity(setup.spectrum, 30.0)
+    np.testing.assert_allclose(f.process_intensity, q * (f.model.B @ f.model.B.T), rtol=1e-12)
+
+
+def test_design_point_uses_the_peak_at_the_design_speed():
+    # polach-dry's peak falls with slip velocity, so the operating point depends on the design speed
+    curve = creep_curve("polach-dry")
+    assert curve.peak_adhesion(30.0) != pytest.approx(curve.peak_adhesion(20.0), rel=1e-3)
+    f = design_filter(DesignPoint("dry", "polach-dry", 0.9), BankSetup(speed=30.0))
+    assert f.creepage == pytest.approx(curve.creepage_at(0.9 * curve.peak_adhesion(30.0), 30.0), rel=1e-12)

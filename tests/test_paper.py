@@ -2,6 +2,7 @@
 gives the paper's qualitative result (filter 1 best at C_A's saturation, filter 2 at C_C's, filter 3 at the
 lowest adhesion, filter 4 in C_A's linear region); the outputs have the documented schema; runs are seeded."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -10,10 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import wheelrail_env.paper as paper
 from wheelrail_env.cli import main
-from wheelrail_env.creep import PAPER_CURVES
+from wheelrail_env.creep import PAPER_CURVES, creep_curve
 from wheelrail_env.errors import ParameterError
 from wheelrail_env.paper import FIGURE_RUNS, PaperConfig, reproduce, table1_markdown, write_outputs
+from wheelrail_env.params import WheelsetParams
+from wheelrail_env.sensors import SensorSpec
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 # Shorter than the published defaults (12 s, 3 repeats) to keep CI quick; the pattern holds on every seed tried.
@@ -91,7 +95,7 @@ def test_histories_cover_the_whole_run(result):
 
 
 @pytest.mark.parametrize("options", [{"seed": -1}, {"repeats": 0}, {"settle_seconds": 20.0},
-                                     {"saturation_ratio": 1.0}])
+                                     {"saturation_ratio": 1.0}, {"ramp_seconds": 5.0}])
 def test_impossible_config_is_refused(options):
     with pytest.raises(ParameterError):
         PaperConfig(**options)
@@ -119,3 +123,62 @@ def test_evaluate_paper_option_runs_the_reproduction(tmp_path):
                                cwd=root, timeout=300)
     assert completed.returncode == 0, completed.stderr
     assert json.loads((tmp_path / "table1.json").read_text()).keys() == set(PAPER_CURVES)
+
+
+def test_figures_are_the_settled_means_of_the_histories(result):
+    start = int(round(QUICK.settle_seconds / QUICK.time_step))
+    for key, values in result.figures.items():
+        np.testing.assert_allclose(values, result.histories[key][start:].mean(axis=0), rtol=1e-12)
+
+
+def test_table1_averages_each_curve_over_its_repeats(monkeypatch):
+    captured = []
+
+    class Recording(paper.FilterBank):
+        def run(self, measurements, keep_states=False):
+            output = super().run(measurements, keep_states)
+            captured.append(output.residuals)
+            return output
+
+    monkeypatch.setattr(paper, "FilterBank", Recording)
+    config = PaperConfig(seconds=3.0, settle_seconds=2.0, repeats=2, seed=1)
+    result = reproduce(config)
+    settled = captured[0][int(round(config.settle_seconds / config.time_step)):].mean(axis=0)  # (runs, F)
+    per_curve = settled.reshape(config.repeats, len(PAPER_CURVES) + 1, 4)  # runs are repeat-major
+    for i, name in enumerate(PAPER_CURVES):
+        np.testing.assert_allclose(result.table1[name], per_curve[:, i].mean(axis=0), rtol=1e-12)
+
+
+def test_each_run_gets_its_own_sensor_noise(monkeypatch):
+    # the same track for both runs, so that only the sensor noise can tell them apart
+    original = paper.synthesise
+    monkeypatch.setattr(paper, "synthesise", lambda spectrum, length, rng, name: original(
+        spectrum, length=length, rng=np.random.default_rng(0), name=name))
+    config = PaperConfig(seconds=1.0, settle_seconds=0.5, ramp_seconds=0.2)
+    curve = creep_curve("C_A")
+    measured = paper.simulate_measurements(config, [curve, curve], [0.5, 0.5], WheelsetParams(speed=config.speed))
+    std = SensorSpec().sample_std(config.time_step)
+    # same motion, independent noise: the difference is the noise of two sensors
+    np.testing.assert_allclose(np.std(measured[:, 0] - measured[:, 1], axis=0),
+                               np.sqrt(2.0) * np.array([std["yaw_rate"], std["lateral_accel"]]), rtol=0.1)
+
+
+@pytest.mark.parametrize("hold_speed", [False, True])
+def test_only_hold_speed_makes_the_vehicle_immovable(monkeypatch, hold_speed):
+    masses = []
+
+    def spy(config, curves, ratios, params):
+        masses.append(params.vehicle_mass)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(paper, "simulate_measurements", spy)
+    with pytest.raises(RuntimeError, match="stop"):
+        reproduce(PaperConfig(hold_speed=hold_speed))
+    assert masses == [paper.HELD_SPEED_VEHICLE_MASS if hold_speed else WheelsetParams().vehicle_mass]
+
+
+def test_alternative_table_is_the_bank_with_the_other_filter3(result):
+    other = reproduce(dataclasses.replace(QUICK, filter3="C_H"))
+    for name in PAPER_CURVES:
+        assert result.alternative_table1[name] == pytest.approx(other.table1[name], rel=1e-12)
+        assert result.alternative_table1[name][2] != pytest.approx(result.table1[name][2], rel=1e-6)

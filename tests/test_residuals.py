@@ -69,3 +69,9 @@ def test_combined_residual_is_the_rms_of_the_two_ratios():
 def test_offline_ratio_refuses_mismatched_shapes(innovation_shape, measurement_shape):
     with pytest.raises(InputShapeError):
         moving_rms_ratio(np.zeros(innovation_shape), np.zeros(measurement_shape), 5)
+
+
+def test_window_samples_rounds_rather_than_truncates():
+    assert 0.7 / 1e-3 < 700  # 699.99999999999989
+    assert window_samples(0.7, 1e-3) == 700
+    assert window_samples(0.35, 1e-3) == 350
