@@ -175,3 +175,11 @@ def test_design_point_uses_the_peak_at_the_design_speed():
     assert curve.peak_adhesion(30.0) != pytest.approx(curve.peak_adhesion(20.0), rel=1e-3)
     f = design_filter(DesignPoint("dry", "polach-dry", 0.9), BankSetup(speed=30.0))
     assert f.creepage == pytest.approx(curve.creepage_at(0.9 * curve.peak_adhesion(30.0), 30.0), rel=1e-12)
+
+
+@pytest.mark.parametrize("speed", [2.0, 10.0, 40.0, 100.0])
+@pytest.mark.parametrize("track", ["fra1", "fra6", "erri-high"])
+def test_paper_bank_can_be_designed_across_speeds_and_track_classes(speed, track):
+    for f in design_bank(setup=BankSetup(speed=speed, track=track)):
+        assert care_residual(f.model.A, f.model.C, f.process_intensity, f.measurement_intensity, f.covariance) < 1e-10
+        assert np.max(np.abs(np.linalg.eigvals(f.transition @ (np.eye(N_STATES) - f.discrete_gain @ f.model.C)))) < 1
