@@ -33,8 +33,10 @@ BLOCK = 256
 
 
 # ---------------------------------------------------------------------------------------------------------
-# Compiled loops of the bank. Arrays: z (n, B, 2); design matrices (M, F, ...) with M = 1 (shared) or B;
-# prior estimate x (B, F, 5); windows of squared innovations (B, W, F, 2) and measurements (B, W, 2).
+# Compiled loops of the bank, wheelset-major. Arrays: z (B, n, 2); design matrices (M, F, ...) with M = 1
+# (shared) or B; prior estimate x (B, F, 5); channels 0..F-1 the filters' innovations and F the measurements:
+# low-pass memories (B, F+1, 2, 2), windows of band-limited squares (B, F+1, W, 2) and their running sums
+# (B, F+1, 2); outputs (B, n, F, ...).
 # ---------------------------------------------------------------------------------------------------------
 @njit(cache=True, fastmath=FAST, inline="always")
 def _accumulate(b, f, position, refresh, value0, value1, lowpass_coefficients, lowpass_memory, window, energy):
