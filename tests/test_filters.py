@@ -183,3 +183,9 @@ def test_paper_bank_can_be_designed_across_speeds_and_track_classes(speed, track
     for f in design_bank(setup=BankSetup(speed=speed, track=track)):
         assert care_residual(f.model.A, f.model.C, f.process_intensity, f.measurement_intensity, f.covariance) < 1e-10
         assert np.max(np.abs(np.linalg.eigvals(f.transition @ (np.eye(N_STATES) - f.discrete_gain @ f.model.C)))) < 1
+
+
+def test_design_within_rounding_of_the_peak_is_refused_by_design_filter():
+    # g11 is a few newtons there: the yaw no longer sees y - y_t and design_filter must say so
+    with pytest.raises(DesignError, match="not observable"):
+        design_filter(DesignPoint("near the peak", "C_A", 1.0 - 1e-10))
