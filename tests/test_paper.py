@@ -144,9 +144,12 @@ def test_table1_averages_each_curve_over_its_repeats(monkeypatch):
     config = PaperConfig(seconds=3.0, settle_seconds=2.0, repeats=2, seed=1)
     result = reproduce(config)
     settled = captured[0][int(round(config.settle_seconds / config.time_step)):].mean(axis=0)  # (runs, F)
-    per_curve = settled.reshape(config.repeats, len(PAPER_CURVES) + 1, 4)  # runs are repeat-major
+    # runs are repeat-major; the bank's filters are 1-4 and then the other choice of filter 3
+    per_curve = settled.reshape(config.repeats, len(PAPER_CURVES) + 1, 5)
     for i, name in enumerate(PAPER_CURVES):
-        np.testing.assert_allclose(result.table1[name], per_curve[:, i].mean(axis=0), rtol=1e-12)
+        np.testing.assert_allclose(result.table1[name], per_curve[:, i, :4].mean(axis=0), rtol=1e-12)
+        np.testing.assert_allclose(result.alternative_table1[name], per_curve[:, i, [0, 1, 4, 3]].mean(axis=0),
+                                   rtol=1e-12)
 
 
 def test_each_run_gets_its_own_sensor_noise(monkeypatch):

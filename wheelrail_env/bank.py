@@ -124,15 +124,14 @@ def _run_steady(z, start, transition, closed_loop, correction, output, gain, x, 
             for k in range(block_start, block_end):
                 z0 = z[b, k, 0]
                 z1 = z[b, k, 1]
-                accepted = np.isfinite(z0) and np.isfinite(z1)
-                if is_measurement:
+                if is_measurement:  # the measurement channel runs first and decides which samples are dropped
+                    accepted = np.isfinite(z0) and np.isfinite(z1)
                     dropped[b, k] = not accepted
                     value0, value1 = z0, z1
-                elif accepted:
-                    value0 = z0 - _dot(out0, estimate)
-                    value1 = z1 - _dot(out1, estimate)
                 else:
-                    value0 = value1 = 0.0
+                    accepted = not dropped[b, k]
+                    value0 = z0 - _dot(out0, estimate) if accepted else 0.0
+                    value1 = z1 - _dot(out1, estimate) if accepted else 0.0
                 if accepted:
                     band0, memory00, memory01 = lowpass_step(lowpass_coefficients, value0, memory00, memory01)
                     band1, memory10, memory11 = lowpass_step(lowpass_coefficients, value1, memory10, memory11)

@@ -32,6 +32,7 @@ from .params import WheelsetParams
 from .plant import WheelsetPlant
 from .residuals import DEFAULT_BAND_LIMIT
 from .sensors import Sensors, SensorSpec
+from .simulate import ramped_torque
 from .track import alignment_spectrum, synthesise
 
 #: Mass (kg) standing in for "the speed is held": the wheelset's effort changes the speed by < 1e-7 m/s.
@@ -140,10 +141,9 @@ def simulate_measurements(config: PaperConfig, curves: list[CreepCurve], ratios:
     plant = WheelsetPlant(params, curves, tracks, time_step=config.time_step)
     n_steps = int(round(config.seconds / config.time_step))
     time = config.time_step * np.arange(n_steps)
-    ramp = np.clip(time / config.ramp_seconds, 0.0, 1.0) if config.ramp_seconds > 0.0 else np.ones_like(time)
-    full = np.array([ratio * 2.0 * params.normal_load * params.wheel_radius * curve.peak_adhesion(config.speed)
-                     for curve, ratio in zip(curves, ratios)])
-    truth = plant.step(ramp[:, None] * full[None, :], n_steps)
+    torque = np.stack([ramped_torque(time, ratio, config.ramp_seconds, params, curve, config.speed)
+                       for curve, ratio in zip(curves, ratios)], axis=1)
+    truth = plant.step(torque, n_steps)
     measured = np.empty((n_steps, batch, 2))
     for b in range(batch):  # one generator per run, so that a run's noise does not depend on the batch
         sensors = Sensors(SensorSpec(), rng=np.random.default_rng(seeds[batch + b]))
@@ -165,26 +165,22 @@ def reproduce(config: PaperConfig = PaperConfig()) -> PaperResult:
     setup = BankSetup(params=WheelsetParams(speed=config.speed), speed=config.speed,
                       sample_time=config.time_step, track=config.track)
     alternative = "C_H" if config.filter3 != "C_H" else "C_D"
-    means = {}
-    histories = {}
-    labels = ()
-    for filter3 in (config.filter3, alternative):
-        bank = FilterBank(design_bank(paper_designs(filter3), setup), batch_size=len(runs), window=config.window,
-                          band_limit=config.band_limit)
-        residuals = bank.run(measured).residuals
-        settled = residuals[int(round(config.settle_seconds / config.time_step)):]
-        per_run = settled.mean(axis=0).reshape(config.repeats, -1, bank.n_filters).mean(axis=0)
-        means[filter3] = {key: per_run[i].tolist() for i, (key, _, _) in enumerate(_runs(config))}
-        if filter3 == config.filter3:
-            labels = bank.labels
-            histories = {key: residuals[:, i] for i, (key, _, _) in enumerate(_runs(config))}
-    chosen = means[config.filter3]
-    table1 = {name: chosen[f"{name}_saturation"] for name in PAPER_CURVES}
-    figures = {key: chosen[key] for key, _, _, _ in FIGURE_RUNS}
-    alternative_table1 = {name: means[alternative][f"{name}_saturation"] for name in PAPER_CURVES}
+    # filters are independent, so one bank holds both choices of filter 3: columns 0-3, and 4 for the other
+    designs = (*paper_designs(config.filter3), paper_designs(alternative)[2])
+    bank = FilterBank(design_bank(designs, setup), batch_size=len(runs), window=config.window,
+                      band_limit=config.band_limit)
+    residuals = bank.run(measured).residuals
+    settled = residuals[int(round(config.settle_seconds / config.time_step)):]
+    per_run = settled.mean(axis=0).reshape(config.repeats, -1, bank.n_filters).mean(axis=0)  # (runs, 5)
+    chosen, other = [0, 1, 2, 3], [0, 1, 4, 3]
+    keys = [key for key, _, _ in _runs(config)]
+    table1 = {name: per_run[keys.index(f"{name}_saturation"), chosen].tolist() for name in PAPER_CURVES}
+    figures = {key: per_run[keys.index(key), chosen].tolist() for key, _, _, _ in FIGURE_RUNS}
+    alternative_table1 = {name: per_run[keys.index(f"{name}_saturation"), other].tolist() for name in PAPER_CURVES}
+    histories = {key: residuals[:, keys.index(key)][:, chosen] for key, _, _, _ in FIGURE_RUNS}
+    labels = bank.labels[:4]
     time = config.time_step * np.arange(measured.shape[0])
-    return PaperResult(config, labels, table1, figures, time,
-                       {key: histories[key] for key, _, _, _ in FIGURE_RUNS}, alternative_table1)
+    return PaperResult(config, labels, table1, figures, time, histories, alternative_table1)
 
 
 def table1_markdown(result: PaperResult) -> str:

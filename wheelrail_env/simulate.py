@@ -112,13 +112,20 @@ class SimulationRecord:
         }
 
 
+def ramped_torque(time: np.ndarray, traction: float, ramp_seconds: float, params: WheelsetParams,
+                  curve: CreepCurve, speed: float) -> np.ndarray:
+    """Torque (N m) at ``time`` (s): a linear ramp over ``ramp_seconds`` to traction * 2 N r_o mu_peak(speed),
+    then held; ``traction`` is the fraction of the most the curve can transmit."""
+    full = traction * 2.0 * params.normal_load * params.wheel_radius * curve.peak_adhesion(speed)
+    if ramp_seconds == 0.0:
+        return np.full_like(time, full)
+    return full * np.clip(time / ramp_seconds, 0.0, 1.0)
+
+
 def traction_torque(config: SimulationConfig, params: WheelsetParams, curve: CreepCurve,
                     time: np.ndarray) -> np.ndarray:
     """The run's torque profile (N m): a linear ramp to traction * 2 N r_o mu_peak, then held."""
-    full = config.traction * 2.0 * params.normal_load * params.wheel_radius * curve.peak_adhesion(config.speed)
-    if config.ramp_seconds == 0.0:
-        return np.full_like(time, full)
-    return full * np.clip(time / config.ramp_seconds, 0.0, 1.0)
+    return ramped_torque(time, config.traction, config.ramp_seconds, params, curve, config.speed)
 
 
 def simulate(config: SimulationConfig = SimulationConfig(), params: WheelsetParams | None = None,
