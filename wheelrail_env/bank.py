@@ -25,7 +25,9 @@ from .residuals import (
     lowpass_step,
     rms_ratio,
     window_push,
+    window_replace,
     window_samples,
+    window_sum,
 )
 
 #: Samples per block of the steady-state loop (its outputs, 160 B a sample for four filters, stay in L2).
@@ -135,21 +137,14 @@ def _run_steady(z, start, transition, closed_loop, correction, output, gain, x, 
                 if accepted:
                     band0, memory00, memory01 = lowpass_step(lowpass_coefficients, value0, memory00, memory01)
                     band1, memory10, memory11 = lowpass_step(lowpass_coefficients, value1, memory10, memory11)
-                    square0 = band0 * band0
-                    square1 = band1 * band1
-                    energy0 += square0 - window[b, f, position, 0]
-                    energy1 += square1 - window[b, f, position, 1]
-                    window[b, f, position, 0] = square0
-                    window[b, f, position, 1] = square1
+                    energy0 = window_replace(window, b, f, position, 0, band0 * band0, energy0)
+                    energy1 = window_replace(window, b, f, position, 1, band1 * band1, energy1)
                     accepted_count += 1
                     position += 1
                     if position == width:  # exact refresh of the running sums, once a window
                         position = 0
-                        energy0 = 0.0
-                        energy1 = 0.0
-                        for w in range(width):
-                            energy0 += window[b, f, w, 0]
-                            energy1 += window[b, f, w, 1]
+                        energy0 = window_sum(window, b, f, 0)
+                        energy1 = window_sum(window, b, f, 1)
                 if is_measurement:
                     measurement_energy[k, 0] = energy0
                     measurement_energy[k, 1] = energy1

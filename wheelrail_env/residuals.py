@@ -73,16 +73,29 @@ def lowpass_step(coefficients, value, memory0, memory1):
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
-def window_push(window, energy, b, position, channel, s, square, refresh):
-    """Replace the oldest square of channel (b, channel, s) in its moving window (B, channels, W, 2) and
-    update its energy (running sum); on ``refresh`` recompute the sum from the window."""
-    energy[b, channel, s] += square - window[b, channel, position, s]
+def window_replace(window, b, channel, position, s, square, energy):
+    """Put ``square`` in place of the oldest square of channel (b, channel, s) in its moving window
+    (B, channels, W, 2) and return the running sum ``energy`` updated by the difference."""
+    energy += square - window[b, channel, position, s]
     window[b, channel, position, s] = square
+    return energy
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def window_sum(window, b, channel, s):
+    """The exact sum of channel (b, channel, s)'s window, to refresh its running sum once a window."""
+    total = 0.0
+    for w in range(window.shape[2]):
+        total += window[b, channel, w, s]
+    return total
+
+
+@njit(cache=True, fastmath=FAST, inline="always")
+def window_push(window, energy, b, position, channel, s, square, refresh):
+    """:func:`window_replace` on the energies array (B, channels, 2); on ``refresh`` the exact sum instead."""
+    energy[b, channel, s] = window_replace(window, b, channel, position, s, square, energy[b, channel, s])
     if refresh:
-        total = 0.0
-        for w in range(window.shape[2]):
-            total += window[b, channel, w, s]
-        energy[b, channel, s] = total
+        energy[b, channel, s] = window_sum(window, b, channel, s)
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
