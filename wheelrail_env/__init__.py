@@ -2,10 +2,15 @@
 
 The physics lives in one module per idea: :mod:`params` (wheelset parameters), :mod:`creep` (creep curves and
 the catalogue of rail conditions), :mod:`track` (irregularity spectra and synthesis), :mod:`plant` (the
-nonlinear wheelset, eqs. 1-9), :mod:`linear` (the small-signal models, eqs. 12-16) and :mod:`sensors`.
+nonlinear wheelset, eqs. 1-9), :mod:`linear` (the small-signal models, eqs. 12-16) and :mod:`sensors`; the
+estimator in :mod:`filters`, :mod:`bank` and :mod:`residuals`; the environments in :mod:`config`,
+:mod:`scenario`, :mod:`fleet`, :mod:`observation`, :mod:`adhesion_env`, :mod:`traction_env` and
+:mod:`vector_env`, registered with gymnasium on import (:mod:`registration`).
 """
 
+from .adhesion_env import AdhesionEstimationEnv
 from .bank import BankOutput, FilterBank
+from .config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, ConfigError, EnvConfig, make_config
 from .creep import (
     PAPER_CURVES,
     RAIL_CONDITIONS,
@@ -32,7 +37,12 @@ from .params import WheelsetParams
 from .plant import WheelsetPlant, max_stable_step, state_derivative, steady_traction_state
 from .sensors import Sensors, SensorSpec
 from .simulate import SimulationConfig, simulate
+from .registration import ENVIRONMENTS, register_environments
 from .track import TrackProfile, alignment_spectrum, synthesise
+from .traction_env import TractionControlEnv
+from .vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv
+
+register_environments()
 
 __version__ = "0.1.0"
 
@@ -44,4 +54,7 @@ __all__ = [
     "reformulated_model", "small_signal_model", "WheelsetParams",
     "WheelsetPlant", "max_stable_step", "state_derivative", "steady_traction_state", "Sensors", "SensorSpec",
     "SimulationConfig", "simulate", "TrackProfile", "alignment_spectrum", "synthesise", "__version__",
+    "AdhesionEstimationEnv", "TractionControlEnv", "WheelRailVectorEnv", "AdhesionEstimationVectorEnv",
+    "TractionControlVectorEnv", "EnvConfig", "ConfigError", "make_config", "ADHESION_CLASS_NAMES",
+    "ADHESION_THRESHOLDS", "ENVIRONMENTS", "register_environments",
 ]

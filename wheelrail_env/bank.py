@@ -406,8 +406,20 @@ class FilterBank:
         """The filters' labels, in the order of the filter axis."""
         return tuple(f.label for f in self.filters[0])
 
-    def reset(self) -> None:
-        """Back to the start: zero estimates, empty windows, covariances at P0 (time-varying form)."""
+    def reset(self, which: int | None = None) -> None:
+        """Back to the start: zero estimates, empty windows, covariances at P0 (time-varying form); for every
+        wheelset, or only for wheelset ``which`` (a new episode for it, the others untouched)."""
+        if which is not None:
+            b = self._wheelset_index(which)
+            self._x[b] = 0.0
+            self._lowpass_memory[b] = 0.0
+            self._window[b] = 0.0
+            self._energy[b] = 0.0
+            self._count[b] = 0
+            self._converged[b] = not self.time_varying
+            if self.time_varying:
+                self._covariance[b] = self._initial_covariance[0 if len(self._initial_covariance) == 1 else b]
+            return
         shape = (self.batch_size, self.n_filters)
         self._x = np.zeros(shape + (N_STATES,))
         channels = (self.batch_size, self.n_filters + 1)  # every filter's innovations, then the measurements
@@ -420,6 +432,45 @@ class FilterBank:
         if self.time_varying:
             start = self._initial_covariance
             self._covariance = np.array(np.broadcast_to(start, (self.batch_size,) + start.shape[1:]))
+
+    def _wheelset_index(self, which: int) -> int:
+        if isinstance(which, bool) or not isinstance(which, (int, np.integer)) or not 0 <= which < self.batch_size:
+            raise ParameterError(f"which must be a wheelset index in [0, {self.batch_size}), got {which!r}")
+        return int(which)
+
+    def set_filters(self, which: int, filters: Sequence[KalmanBucyFilter]) -> None:
+        """Give wheelset ``which`` new filters (same count and sample time), keeping its estimates and windows:
+        gain scheduling, e.g. a bank redesigned for the speed the wheelset has reached. Steady form only."""
+        b = self._wheelset_index(which)
+        if self.time_varying:
+            raise ParameterError("set_filters works on the steady-state bank only (time_varying=False)")
+        row = list(filters)
+        if len(row) != self.n_filters or not all(isinstance(f, KalmanBucyFilter) for f in row):
+            raise ParameterError(f"give {self.n_filters} KalmanBucyFilter objects, got {len(row)}")
+        if any(f.sample_time != self.sample_time for f in row):
+            raise ParameterError(f"all filters must share the bank's sample time {self.sample_time}")
+        if len(self.filters) == 1 and self.batch_size > 1:  # shared designs become one row per wheelset
+            self.filters = self.filters * self.batch_size
+            self._matrices = {name: np.ascontiguousarray(np.repeat(matrix, self.batch_size, axis=0))
+                              for name, matrix in self._matrices.items()}
+        rows = list(self.filters)
+        rows[b] = tuple(row)
+        self.filters = tuple(rows)
+        for name, matrix in self._matrices.items():
+            matrix[b if len(matrix) > 1 else 0] = _stacked([row], name)[0]
+
+    def transplant(self, which: int, source: "FilterBank", source_index: int = 0) -> None:
+        """Make wheelset ``which`` a copy of ``source``'s wheelset ``source_index``: its filters, estimates,
+        band-limit memories and windows (a run started elsewhere, e.g. a warm-up, carried on here). Steady
+        form only, as set_filters."""
+        b = self._wheelset_index(which)
+        s = source._wheelset_index(source_index)
+        if (source.n_filters, source.window_samples, source.band_limit, source.time_varying) != \
+                (self.n_filters, self.window_samples, self.band_limit, self.time_varying):
+            raise ParameterError("the source bank must have the same filter count, window, band limit and form")
+        self.set_filters(b, source.filters[s if len(source.filters) > 1 else 0])
+        for name in ("_x", "_lowpass_memory", "_window", "_energy", "_count", "_converged"):
+            getattr(self, name)[b] = getattr(source, name)[s]
 
     def _as_samples(self, measurements: np.ndarray) -> np.ndarray:
         z = np.asarray(measurements, dtype=np.float64)

@@ -170,7 +170,7 @@ def _rk4_combined(state, k1, k2, k3, k4, step):
 
 
 @njit(cache=True, fastmath=FAST)
-def _integrate(states, params, families, coefficients, torques, track_values, track_counts, track_inverse_spacing,
+def integrate(states, params, families, coefficients, torques, track_values, track_counts, track_inverse_spacing,
                track_periodic, time_step, stiffness, signals):
     """Advance every wheelset by ``signals.shape[1]`` RK4 steps, recording signals at each step's start.
 
@@ -445,6 +445,33 @@ class WheelsetPlant:
         self.time = 0.0
         self._check_speeds()
 
+    def restart(self, which: int, state: np.ndarray, track: TrackProfile | None = None,
+                condition: CreepCurve | str | None = None) -> None:
+        """Start wheelset ``which`` afresh from ``state`` (STATE_NAMES order), optionally on a new track and rail
+        condition; the other wheelsets and the plant's clock are untouched (a new episode for one wheelset)."""
+        if isinstance(which, bool) or not isinstance(which, (int, np.integer)) or not 0 <= which < self.batch_size:
+            raise ParameterError(f"which must be a wheelset index in [0, {self.batch_size}), got {which!r}")
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (N_STATES,) or not np.all(np.isfinite(state)):
+            raise InputShapeError(f"state must be a finite vector of {N_STATES} values ({', '.join(STATE_NAMES)})")
+        if not MIN_SPEED <= state[V] <= MAX_SPEED:
+            raise SpeedRangeError(self._speed_message(int(which), state[V]))
+        if track is not None:
+            if not isinstance(track, TrackProfile):
+                raise ParameterError("track must be a TrackProfile instance (see wheelrail_env.track)")
+            if len(track.values) > self._track_values.shape[1]:
+                grown = np.zeros((self.batch_size, len(track.values)))
+                grown[:, : self._track_values.shape[1]] = self._track_values
+                self._track_values = grown
+            self._track_values[which, : len(track.values)] = track.values
+            self._track_counts[which] = len(track.values)
+            self._track_inverse_spacing[which] = 1.0 / track.spacing
+            self._track_periodic[which] = track.periodic
+            self.tracks[which] = track
+        if condition is not None:
+            self.set_conditions([condition], which=[which])
+        self.state[which] = state
+
     def _check_speeds(self) -> None:
         for b, speed in enumerate(self.state[:, V]):
             if not MIN_SPEED <= speed <= MAX_SPEED:
@@ -481,18 +508,28 @@ class WheelsetPlant:
             raise InputShapeError("torque must be finite (got NaN or infinity)")
         torques = np.ascontiguousarray(torques)
         signals = np.empty((self.batch_size, n_steps, N_SIGNALS))
-        status, done, which = _integrate(
-            self.state, self._param_matrix, self._families, self._coefficients, torques, self._track_values,
-            self._track_counts, self._track_inverse_spacing, self._track_periodic, self.time_step, self._stiffness,
-            signals)
+        self.check_status(*integrate(*self.kernel_inputs(torques, signals)))
+        time = self.time + self.time_step * np.arange(n_steps)
+        self.time += self.time_step * n_steps
+        return PlantOutput(time=time, signals=signals.transpose(1, 0, 2))
+
+    def kernel_inputs(self, torques: np.ndarray, signals: np.ndarray) -> tuple:
+        """The arguments of the compiled integrator :func:`integrate` for this plant, with ``torques``
+        (n_steps, batch) and the output ``signals`` (batch, n_steps, N_SIGNALS): for callers that drive the
+        plant from their own compiled loops (fleet.py), which then call :meth:`check_status` on its result.
+        Such callers keep ``time`` themselves; the plant's clock only counts :meth:`step`."""
+        return (self.state, self._param_matrix, self._families, self._coefficients, torques, self._track_values,
+                self._track_counts, self._track_inverse_spacing, self._track_periodic, self.time_step,
+                self._stiffness, signals)
+
+    def check_status(self, status: int, done: int, which: int) -> None:
+        """Raise for the integrator's failure codes: SpeedRangeError, or FloatingPointError for a non-finite
+        state, naming the wheelset and the step."""
         if status == _STATUS_SPEED:
             raise SpeedRangeError(self._speed_message(which, self.state[which, V]) +
                                   f" (reached after {done} steps)")
         if status == _STATUS_NONFINITE:
             raise FloatingPointError(f"wheelset {which}: state became non-finite after {done} steps")
-        time = self.time + self.time_step * np.arange(n_steps)
-        self.time += self.time_step * n_steps
-        return PlantOutput(time=time, signals=signals.transpose(1, 0, 2))
 
 
 def _flat_track() -> TrackProfile:

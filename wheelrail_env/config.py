@@ -1,0 +1,331 @@
+"""Every option of the environments, in one frozen dataclass: :class:`EnvConfig`.
+
+``gymnasium.make(id, **options)`` accepts any of its fields as keyword arguments; :func:`make_config` turns
+them into a validated config and raises :class:`ConfigError` naming the option when one is unknown or
+invalid. Defaults reproduce the seed paper's setting (its four-filter bank, FRA-class track, MEMS sensors)
+inside randomised episodes; ``docs/environments.md`` explains each choice and the measurements behind it.
+
+Adhesion classes follow the paper's practical thresholds (sec. 4): at least 0.25 (traction and braking
+fine), 0.10 to 0.25 (braking fine, traction limited), 0.05 to 0.10, below 0.05. Class indices grow with the
+adhesion, so that "over-estimating the grip", the unsafe error, is a predicted index above the true one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from .creep import CreepCurve, creep_curve
+from .errors import ParameterError, UnknownConditionError
+from .filters import paper_designs
+from .params import MAX_SPEED, MIN_SPEED, WheelsetParams
+from .plant import MAX_TIME_STEP
+from .sensors import SensorSpec
+from .track import alignment_spectrum
+
+
+class ConfigError(ParameterError):
+    """An environment option is unknown or has an invalid value. The message names the option."""
+
+
+#: Lower edges (peak adhesion, -) of classes 1, 2, 3; class 0 lies below the first.
+ADHESION_THRESHOLDS = (0.05, 0.10, 0.25)
+#: Names of the default classes, index 0 (least grip) to 3 (most).
+ADHESION_CLASS_NAMES = ("below 0.05", "0.05-0.10", "0.10-0.25", "at least 0.25")
+#: Tolerance of the class boundaries, so that a curve built to peak at exactly 0.10 (C_C) is in [0.10, 0.25).
+CLASS_TOLERANCE = 1e-9
+
+#: Conditions the agents may train on: the paper's design curves (C_A..C_D) and the catalogue's physical
+#: contaminants. Each default class holds at least one of them.
+DEFAULT_TRAIN_CONDITIONS = ("C_A", "C_B", "C_C", "C_D", "dry", "wet", "damp", "ice", "oil", "leaves", "sanded",
+                            "polach-dry", "polach-wet")
+#: The paper's remaining curves, never drawn in training episodes: one per default class.
+DEFAULT_HELDOUT_CONDITIONS = ("C_E", "C_F", "C_G", "C_H")
+
+#: Reference adhesion of the torque features and of the demand: torque / (2 N r_o ADHESION_REFERENCE).
+ADHESION_REFERENCE = 0.5
+#: Regions of operation reported in ``info["region"]``, in index order.
+REGIONS = ("linear", "saturation", "slip")
+#: Utilisation (adhesion in use / peak adhesion) from which the wheelset counts as in its saturation region;
+#: the paper's saturation-region filters sit at 0.9, its linear-region filter at 0.
+SATURATION_UTILISATION = 0.5
+
+_OBSERVATIONS = ("residuals", "residuals+measured")
+_ACTIONS = ("discrete", "continuous")
+_MODES = ("traction", "braking")
+_SPLITS = ("train", "heldout")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Options of AdhesionEstimation and TractionControl; ``docs/environments.md`` tabulates them."""
+
+    # -- time ------------------------------------------------------------------------------------------------
+    episode_seconds: float = 30.0
+    """Simulated time of an episode, s, after the warm-up; the episode truncates there."""
+    decision_interval: float = 0.1
+    """Simulated time between two agent decisions, s."""
+    control_interval: float = 0.01
+    """Period of the drive's own slip protection (AdhesionEstimation), s; divides decision_interval."""
+    time_step: float = 1e-3
+    """Plant step and sensor sample interval, s (the paper's 1 kHz)."""
+    warmup_seconds: float = 1.0
+    """Coasting run before the first observation, s, so that the residual windows are full (0: none)."""
+
+    # -- rail ------------------------------------------------------------------------------------------------
+    train_conditions: tuple[str | CreepCurve, ...] = DEFAULT_TRAIN_CONDITIONS
+    """Rail conditions of training episodes: catalogue names or CreepCurve objects."""
+    heldout_conditions: tuple[str | CreepCurve, ...] = DEFAULT_HELDOUT_CONDITIONS
+    """Rail conditions kept for evaluation; never drawn when split="train", and disjoint from the above."""
+    split: str = "train"
+    """Which set the patches draw from: "train" or "heldout"."""
+    patch_length: tuple[float, float] = (100.0, 400.0)
+    """Range of a contamination patch's length, m (uniform)."""
+
+    # -- randomised run ------------------------------------------------------------------------------------------
+    speed_range: tuple[float, float] = (15.0, 30.0)
+    """Range of the initial forward speed, m/s (uniform)."""
+    tracks: tuple[str, ...] = ("fra3", "fra4", "fra5")
+    """Alignment spectra an episode's track is synthesised from (one drawn per episode)."""
+    noise_range: tuple[float, float] = (0.5, 1.5)
+    """Range of the factor on every sensor noise density (uniform); the filters keep the nominal design."""
+    speed_reference_error: float = 0.005
+    """Largest relative error of the train's speed reference (uniform in +-, drawn per episode), -."""
+
+    # -- traction demand -------------------------------------------------------------------------------------
+    mode: str = "traction"
+    """"traction" (positive torque) or "braking" (negative torque, the wheel slides instead of slipping)."""
+    demand_phase_seconds: tuple[float, float] = (2.0, 6.0)
+    """Range of the duration of one phase of the driver's demand, s (uniform)."""
+    demand_mix: tuple[float, float, float] = (0.25, 0.35, 0.40)
+    """Probabilities of a coasting, a moderate and a high demand phase."""
+    moderate_demand: tuple[float, float] = (0.02, 0.08)
+    """Range of a moderate demand, as adhesion: torque / (2 N r_o), -."""
+    high_demand: tuple[float, float] = (0.15, 0.45)
+    """Range of a high demand, as adhesion, -: above a low-adhesion rail's peak, so the wheelset saturates."""
+    demand_rate: float = 0.25
+    """Slew limit of the drive's torque, as adhesion per second (1/s)."""
+
+    # -- drive's own slip protection (AdhesionEstimation) ------------------------------------------------------
+    slip_threshold: float = 0.03
+    """Measured creepage (-) beyond which the drive cuts its torque."""
+    slip_cut: float = 0.5
+    """Factor the drive applies to its torque limit at each control period above the threshold."""
+    slip_recovery: float = 0.5
+    """Rate at which the limit recovers towards the full demand, 1/s."""
+
+    # -- filter bank -------------------------------------------------------------------------------------------
+    window: float = 1.0
+    """Moving window of the residuals, s."""
+    band_limit: float | None = 20.0
+    """Band limit of the residuals, Hz (None: raw innovations)."""
+    filter3: str = "C_D"
+    """Design curve of filter 3 (must not be a held-out condition)."""
+    design_speed_step: float = 1.0
+    """Grid of the bank's design speeds, m/s: the bank is redesigned when the speed moves to another cell."""
+
+    # -- observation, action, reward ------------------------------------------------------------------------
+    observation: str = "residuals+measured"
+    """"residuals" (the four residuals) or "residuals+measured" (plus torque, wheel creepages, speed)."""
+    residual_ceiling: float = 10.0
+    """Upper bound of the residual features (a residual above it, a wheel far past its peak, is clipped)."""
+    action_type: str = "discrete"
+    """AdhesionEstimation: "discrete" (a class) or "continuous" (the estimated peak adhesion)."""
+    thresholds: tuple[float, ...] = ADHESION_THRESHOLDS
+    """Class boundaries, peak adhesion, increasing."""
+    overestimate_penalty: float = 2.0
+    """Penalty per class of over-estimation (the unsafe direction)."""
+    underestimate_penalty: float = 1.0
+    """Penalty per class of under-estimation."""
+    slip_penalty: float = 1.0
+    """TractionControl: penalty per peak creepage beyond the curve's peak creepage."""
+    slip_limit: float = 0.2
+    """TractionControl: creepage magnitude (-) that ends the episode (a wheel slip or slide event)."""
+    termination_penalty: float = 10.0
+    """TractionControl: reward subtracted when the episode ends on a slip or slide event."""
+    min_speed: float = 5.0
+    """Speed (m/s) below which an episode truncates (a braking train has stopped)."""
+
+    # -- hardware ----------------------------------------------------------------------------------------------
+    params: WheelsetParams = WheelsetParams()
+    """Wheelset and vehicle (params.py); its speed field is replaced by the drawn initial speed."""
+    sensors: SensorSpec = SensorSpec()
+    """Nominal sensors: the filters are designed for them; episodes scale their noise by noise_range."""
+
+    def __post_init__(self) -> None:
+        for name in ("train_conditions", "heldout_conditions", "tracks", "thresholds", "patch_length", "speed_range",
+                     "noise_range", "demand_phase_seconds", "demand_mix", "moderate_demand", "high_demand"):
+            value = getattr(self, name)
+            if isinstance(value, (str, CreepCurve)) or not hasattr(value, "__iter__"):
+                raise ConfigError(f"{name} must be a sequence, got {value!r}")
+            object.__setattr__(self, name, tuple(value))
+        _check_time(self)
+        _check_choices(self)
+        _check_ranges(self)
+        _check_conditions(self)
+        _check_scalars(self)
+
+    @property
+    def decision_samples(self) -> int:
+        """Plant steps (sensor samples) per decision."""
+        return int(round(self.decision_interval / self.time_step))
+
+    @property
+    def control_samples(self) -> int:
+        """Plant steps per period of the drive's slip protection."""
+        return int(round(self.control_interval / self.time_step))
+
+    @property
+    def max_steps(self) -> int:
+        """Decisions in an episode that runs to its time limit."""
+        return int(round(self.episode_seconds / self.decision_interval))
+
+    @property
+    def conditions(self) -> tuple[CreepCurve, ...]:
+        """The curves this config's episodes draw from (its split's set)."""
+        chosen = self.train_conditions if self.split == "train" else self.heldout_conditions
+        return tuple(creep_curve(c) for c in chosen)
+
+    @property
+    def n_classes(self) -> int:
+        """Number of adhesion classes."""
+        return len(self.thresholds) + 1
+
+
+def make_config(config: EnvConfig | None = None, **options: Any) -> EnvConfig:
+    """``config`` (default EnvConfig()) with ``options`` replaced; raises ConfigError naming an unknown option."""
+    base = EnvConfig() if config is None else config
+    if not isinstance(base, EnvConfig):
+        raise ConfigError(f"config must be an EnvConfig, got {type(base).__name__}")
+    valid = {f.name for f in fields(EnvConfig)}
+    unknown = sorted(set(options) - valid)
+    if unknown:
+        raise ConfigError(f"unknown environment option {unknown[0]!r}; valid options: {', '.join(sorted(valid))}")
+    try:
+        return replace(base, **options)
+    except ConfigError:
+        raise
+    except (ParameterError, TypeError) as error:
+        raise ConfigError(f"invalid environment option: {error}") from None
+
+
+def adhesion_class(peak_adhesion: np.ndarray | float, thresholds: tuple[float, ...] = ADHESION_THRESHOLDS
+                   ) -> np.ndarray:
+    """Class index (0 = least grip) of each peak adhesion (-): the number of thresholds it reaches."""
+    return np.searchsorted(np.asarray(thresholds), np.asarray(peak_adhesion) + CLASS_TOLERANCE, side="right")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Validation, one rule per option, each naming the option it checks
+# ---------------------------------------------------------------------------------------------------------
+def _require(ok: bool, name: str, value: object, rule: str) -> None:
+    if not ok:
+        raise ConfigError(f"option {name}={value!r} is invalid: {rule}")
+
+
+def _is_number(value: object) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.floating, np.integer)) \
+        and math.isfinite(value)
+
+
+def _check_time(c: EnvConfig) -> None:
+    _require(_is_number(c.time_step) and 0.0 < c.time_step <= MAX_TIME_STEP, "time_step", c.time_step,
+             f"must lie in (0, {MAX_TIME_STEP}] s")
+    for name in ("decision_interval", "control_interval"):
+        value = getattr(c, name)
+        _require(_is_number(value) and value > 0.0, name, value, "must be a positive number of seconds")
+        samples = value / c.time_step
+        _require(abs(samples - round(samples)) < 1e-6 and round(samples) >= 1, name, value,
+                 f"must be a whole number of time steps ({c.time_step} s)")
+    ratio = c.decision_interval / c.control_interval
+    _require(abs(ratio - round(ratio)) < 1e-6, "control_interval", c.control_interval,
+             f"must divide decision_interval ({c.decision_interval} s)")
+    _require(_is_number(c.episode_seconds) and c.episode_seconds >= c.decision_interval, "episode_seconds",
+             c.episode_seconds, "must be at least one decision interval")
+    _require(_is_number(c.warmup_seconds) and c.warmup_seconds >= 0.0, "warmup_seconds", c.warmup_seconds,
+             "must be >= 0 s")
+
+
+def _check_choices(c: EnvConfig) -> None:
+    for name, choices in (("observation", _OBSERVATIONS), ("action_type", _ACTIONS), ("mode", _MODES),
+                          ("split", _SPLITS)):
+        _require(getattr(c, name) in choices, name, getattr(c, name), f"choose one of {', '.join(choices)}")
+    _require(bool(c.tracks), "tracks", c.tracks, "give at least one spectrum name")
+    for track in c.tracks:
+        try:
+            alignment_spectrum(track)
+        except (ParameterError, UnknownConditionError, KeyError, TypeError) as error:
+            raise ConfigError(f"option tracks holds {track!r}: {error}") from None
+    _require(isinstance(c.params, WheelsetParams), "params", c.params, "must be a WheelsetParams")
+    _require(isinstance(c.sensors, SensorSpec), "sensors", c.sensors, "must be a SensorSpec")
+
+
+def _check_range(c: EnvConfig, name: str, low: float, high: float) -> None:
+    value = getattr(c, name)
+    _require(len(value) == 2 and all(_is_number(v) for v in value) and low <= value[0] <= value[1] <= high,
+             name, value, f"must be (lowest, highest) with {low} <= lowest <= highest <= {high}")
+
+
+def _check_ranges(c: EnvConfig) -> None:
+    _check_range(c, "patch_length", 1e-3, math.inf)
+    _check_range(c, "speed_range", MIN_SPEED, MAX_SPEED)
+    _check_range(c, "noise_range", 0.0, 100.0)
+    _check_range(c, "demand_phase_seconds", 1e-3, math.inf)
+    _check_range(c, "moderate_demand", 0.0, ADHESION_REFERENCE)
+    _check_range(c, "high_demand", 0.0, ADHESION_REFERENCE)
+    mix = c.demand_mix
+    _require(len(mix) == 3 and all(_is_number(p) and p >= 0.0 for p in mix) and abs(sum(mix) - 1.0) < 1e-9,
+             "demand_mix", mix, "must be three probabilities (coast, moderate, high) summing to 1")
+    thresholds = c.thresholds
+    _require(len(thresholds) >= 1 and all(_is_number(t) and t > 0.0 for t in thresholds)
+             and all(a < b for a, b in zip(thresholds, thresholds[1:])), "thresholds", thresholds,
+             "must be positive and increasing")
+    _require(c.min_speed < c.speed_range[0], "min_speed", c.min_speed, "must lie below the lowest initial speed")
+    _require(_is_number(c.min_speed) and c.min_speed >= MIN_SPEED, "min_speed", c.min_speed,
+             f"must be at least {MIN_SPEED} m/s, the plant's lower limit")
+
+
+def _check_conditions(c: EnvConfig) -> None:
+    curves = {}
+    for name in ("train_conditions", "heldout_conditions"):
+        _require(bool(getattr(c, name)), name, getattr(c, name), "give at least one condition")
+        try:
+            curves[name] = [creep_curve(item) for item in getattr(c, name)]
+        except UnknownConditionError as error:
+            raise ConfigError(f"option {name}: {error}") from None
+    held_out = curves["heldout_conditions"]
+    for curve in curves["train_conditions"]:
+        for other in held_out:
+            _require(curve.name != other.name and not _same_curve(curve, other), "train_conditions", curve.name,
+                     f"is also a held-out condition ({other.name}); the two sets must be disjoint")
+    try:
+        designs = paper_designs(c.filter3)
+    except (UnknownConditionError, ParameterError) as error:
+        raise ConfigError(f"option filter3: {error}") from None
+    for design in designs:
+        for other in held_out:
+            _require(not _same_curve(design.curve, other) and design.curve.name != other.name, "filter3",
+                     c.filter3, f"the bank would be designed on held-out condition {other.name}")
+
+
+def _same_curve(first: CreepCurve, second: CreepCurve) -> bool:
+    return first.family == second.family and np.array_equal(first.coefficients(), second.coefficients())
+
+
+def _check_scalars(c: EnvConfig) -> None:
+    positive = ("demand_rate", "slip_threshold", "slip_recovery", "window", "design_speed_step", "residual_ceiling",
+                "slip_limit")
+    for name in positive:
+        _require(_is_number(getattr(c, name)) and getattr(c, name) > 0.0, name, getattr(c, name), "must be > 0")
+    non_negative = ("speed_reference_error", "overestimate_penalty", "underestimate_penalty", "slip_penalty",
+                    "termination_penalty")
+    for name in non_negative:
+        _require(_is_number(getattr(c, name)) and getattr(c, name) >= 0.0, name, getattr(c, name), "must be >= 0")
+    _require(c.speed_reference_error < 0.1, "speed_reference_error", c.speed_reference_error, "must be below 0.1")
+    _require(_is_number(c.slip_cut) and 0.0 <= c.slip_cut < 1.0, "slip_cut", c.slip_cut, "must lie in [0, 1)")
+    _require(c.band_limit is None or (_is_number(c.band_limit) and 0.0 < c.band_limit < 0.5 / c.time_step),
+             "band_limit", c.band_limit, "must be None or a frequency below the Nyquist frequency")
+    _require(c.window >= c.time_step, "window", c.window, "must hold at least one sample")

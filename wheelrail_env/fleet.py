@@ -1,0 +1,471 @@
+"""A fleet of wheelsets, each in its own randomised episode: plant, sensors, filter bank and drive, batched.
+
+Both environments, single and vectorised, are this one object seen through a task (adhesion_env.py,
+traction_env.py): one environment is a fleet of one. Each wheelset keeps its own scenario (scenario.py) and
+its own noise generator, and the compiled plant and bank treat wheelsets independently, so a wheelset's
+trajectory does not depend on the others: N single environments and one fleet of N give the same bits.
+
+One decision interval (:meth:`WheelsetFleet.advance`) runs, at the plant's 1 kHz:
+
+* the drive: every ``control_interval`` the torque is ``2 N r_o x demand x multiplier``. The multiplier is
+  the agent's command (TractionControl) or the drive's own slip protection (AdhesionEstimation): it cuts the
+  multiplier by ``slip_cut`` whenever the measured creepage of a wheel exceeds ``slip_threshold`` and lets
+  it recover at ``slip_recovery`` per second, the cut-and-reapply scheme of conventional WSP;
+* the sensors: gyro and accelerometer samples with white noise (sensors.py, scaled by the episode's noise
+  factor); wheel speeds and the speed reference averaged over each control period, the reference carrying
+  the episode's relative error;
+* the bank of the paper's four filters, designed for the episode's track class and, on a grid of
+  ``design_speed_step``, for the wheelset's speed: the bank is redesigned (gain scheduling, keeping the
+  estimates and windows) when the measured speed has moved 0.75 of a grid cell away from the design speed.
+
+A patch's rail condition takes effect from the first decision interval that starts past its boundary (a
+quantisation of v x decision_interval, 2 m at 20 m/s, against patches of hundreds of metres).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numba import njit
+
+from .bank import FilterBank
+from .config import REGIONS, SATURATION_UTILISATION, EnvConfig, adhesion_class
+from .creep import CreepCurve
+from .filters import BankSetup, KalmanBucyFilter, design_bank, paper_designs
+from .params import WheelsetParams
+from .plant import N_STATES, OMEGA_L, OMEGA_R, SIGNAL_NAMES, V, WheelsetPlant, X, Y, integrate
+from .scenario import Scenario, draw_scenario
+from .sensors import SensorSpec
+
+_SIGNAL = {name: i for i, name in enumerate(SIGNAL_NAMES)}
+_SENSOR_CHANNELS = [_SIGNAL["yaw_rate"], _SIGNAL["lateral_accel"]]
+_OMEGA_LEFT, _OMEGA_RIGHT, _SPEED = _SIGNAL["omega_left"], _SIGNAL["omega_right"], _SIGNAL["speed"]
+_TRUTH_CHANNELS = np.array([_SIGNAL["creepage_left"], _SIGNAL["creepage_right"], _SIGNAL["tractive_force"]])
+#: Speed grid (m/s) of the peak of speed-dependent curves (Polach's): their peak moves by < 0.2 % per m/s.
+PEAK_SPEED_STEP = 0.5
+
+
+@njit(cache=True)
+def _sample_means(signals: np.ndarray, channels: np.ndarray) -> np.ndarray:
+    """(B, len(channels)) means over the samples of wheelset-major signals (B, n, S), summed in sample order
+    for each wheelset alone, so that a wheelset's figures do not depend on the batch around it."""
+    out = np.zeros((signals.shape[0], channels.size))
+    for b in range(signals.shape[0]):
+        for j in range(channels.size):
+            total = 0.0
+            for k in range(signals.shape[1]):
+                total += signals[b, k, channels[j]]
+            out[b, j] = total / signals.shape[1]
+    return out
+
+
+@njit(cache=True)
+def _largest_magnitude(signals: np.ndarray, channels: np.ndarray) -> np.ndarray:
+    """(B,) largest |value| of the given channels over the samples of wheelset-major signals (B, n, S)."""
+    out = np.zeros(signals.shape[0])
+    for b in range(signals.shape[0]):
+        for j in range(channels.size):
+            for k in range(signals.shape[1]):
+                out[b] = max(out[b], abs(signals[b, k, channels[j]]))
+    return out
+
+
+@njit(cache=True)
+def _drive(plant_inputs, demand, tick, limit, command, use_command, drive_noise, speed_error, radius, torque_scale,
+           slip_threshold, slip_cut, recovery_step, measured, applied):
+    """One decision interval of every wheelset's drive and plant, period by period (see the module docstring).
+
+    ``plant_inputs`` is WheelsetPlant.kernel_inputs for the whole interval (its torques are overwritten here,
+    its signals (B, n, S) filled); ``demand`` (B, ticks) is indexed by ``tick`` (B,), advanced here; ``limit``
+    (B,) is the slip protection's multiplier, updated here unless ``use_command`` (then ``command`` (B,) is
+    the multiplier). ``drive_noise`` (B, periods, 3) are standard normal draws already scaled to the wheel-speed
+    and reference noise; ``measured`` (B, 3) receives the mean measured creepages and speed reference, and
+    ``applied`` (B,) the mean torque. Returns the integrator's (status, step, wheelset).
+    """
+    (states, params, families, coefficients, torques, track_values, track_counts, track_inverse_spacing,
+     track_periodic, time_step, stiffness, signals) = plant_inputs
+    periods = drive_noise.shape[1]
+    per = signals.shape[1] // periods
+    last_tick = demand.shape[1] - 1
+    measured[:, :] = 0.0
+    applied[:] = 0.0
+    for period in range(periods):
+        for b in range(states.shape[0]):
+            multiplier = command[b] if use_command else limit[b]
+            torques[:, b] = torque_scale * demand[b, min(tick[b], last_tick)] * multiplier
+        start = period * per
+        status, done, which = integrate(states, params, families, coefficients, torques, track_values, track_counts,
+                                        track_inverse_spacing, track_periodic, time_step, stiffness,
+                                        signals[:, start:start + per])
+        if status != 0:
+            return status, start + done, which
+        for b in range(states.shape[0]):
+            omega_left = omega_right = speed = 0.0
+            for k in range(start, start + per):
+                omega_left += signals[b, k, _OMEGA_LEFT]
+                omega_right += signals[b, k, _OMEGA_RIGHT]
+                speed += signals[b, k, _SPEED]
+            reference = speed / per * (1.0 + speed_error[b]) + drive_noise[b, period, 2]
+            creep_left = radius * (omega_left / per + drive_noise[b, period, 0]) / reference - 1.0
+            creep_right = radius * (omega_right / per + drive_noise[b, period, 1]) / reference - 1.0
+            measured[b, 0] += creep_left / periods
+            measured[b, 1] += creep_right / periods
+            measured[b, 2] += reference / periods
+            applied[b] += torques[0, b] / periods
+            if not use_command:
+                if max(abs(creep_left), abs(creep_right)) > slip_threshold:
+                    limit[b] *= slip_cut
+                else:
+                    limit[b] = min(1.0, limit[b] + recovery_step)
+            tick[b] += 1
+    return 0, 0, 0
+
+
+@functools.lru_cache(maxsize=1024)
+def bank_designs(params: WheelsetParams, sensors: SensorSpec, track: str, speed: float, filter3: str,
+                 sample_time: float) -> tuple[KalmanBucyFilter, ...]:
+    """The paper's four filters designed at ``speed`` (m/s) for a track class and the nominal sensors (cached)."""
+    setup = BankSetup(params=params, speed=speed, sample_time=sample_time, track=track, sensors=sensors)
+    return design_bank(paper_designs(filter3), setup)
+
+
+def curve_peak(curve: CreepCurve, speed: float) -> tuple[float, float]:
+    """(creepage, adhesion) at the curve's peak; speed-dependent curves are evaluated on PEAK_SPEED_STEP."""
+    if curve.speed_dependent:
+        return curve.peak(max(PEAK_SPEED_STEP, round(speed / PEAK_SPEED_STEP) * PEAK_SPEED_STEP))
+    return curve.peak()
+
+
+@dataclass
+class StepSummary:
+    """What the latest decision interval produced, per wheelset (first axis B). Truth and measurement alike
+    describe that interval: the rail it ran on, the residuals at its end."""
+
+    residuals: np.ndarray            # (B, 4) each filter's normalised RMS residual, -
+    torque: np.ndarray               # (B,) mean applied traction torque, N m
+    demand: np.ndarray               # (B,) the driver's demand at the end, as adhesion (signed), -
+    multiplier: np.ndarray           # (B,) the drive's multiplier of the demand at the end, -
+    measured_creepage: np.ndarray    # (B, 2) left, right: r_o omega / v_reference - 1 from the sensors, -
+    measured_speed: np.ndarray       # (B,) speed reference, m/s
+    creepage: np.ndarray             # (B,) true longitudinal creepage, mean of both wheels over the interval, -
+    creepage_magnitude: np.ndarray   # (B,) larger of the two wheels' |mean creepage| over the interval, -
+    max_creepage: np.ndarray         # (B,) largest |creepage| of either wheel at any sample, -
+    adhesion_used: np.ndarray        # (B,) mean tractive force / (2 N), signed, -
+    speed: np.ndarray                # (B,) true forward speed at the end, m/s
+    peak_adhesion: np.ndarray        # (B,) of the rail the interval ran on, at the current speed, -
+    peak_creepage: np.ndarray        # (B,) creepage at that peak, -
+    adhesion_class: np.ndarray       # (B,) int, class of peak_adhesion (config.thresholds)
+    region: np.ndarray               # (B,) int, index into config.REGIONS
+    condition: np.ndarray            # (B,) object, the rail condition's name
+    seconds_on_patch: np.ndarray     # (B,) how long that rail has been under the wheelset, s
+    time: np.ndarray                 # (B,) simulated time since the episode's start (after warm-up), s
+    steps: np.ndarray                # (B,) int, decisions taken in the episode
+    design_speed: np.ndarray         # (B,) speed the bank's filters are designed for, m/s
+
+    @classmethod
+    def empty(cls, batch_size: int, n_filters: int) -> "StepSummary":
+        arrays = {}
+        for field in fields(cls):
+            if field.name == "residuals":
+                arrays[field.name] = np.zeros((batch_size, n_filters))
+            elif field.name == "measured_creepage":
+                arrays[field.name] = np.zeros((batch_size, 2))
+            elif field.name == "condition":
+                arrays[field.name] = np.full(batch_size, "", dtype=object)
+            elif field.name in ("adhesion_class", "region", "steps"):
+                arrays[field.name] = np.zeros(batch_size, dtype=np.int64)
+            else:
+                arrays[field.name] = np.zeros(batch_size)
+        return cls(**arrays)
+
+    def copy_row(self, row: int, source: "StepSummary", source_row: int) -> None:
+        """Row ``row`` of every field := row ``source_row`` of ``source``'s."""
+        for field in fields(self):
+            getattr(self, field.name)[row] = getattr(source, field.name)[source_row]
+
+    def info(self, class_names: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """The truth and context of every wheelset as a dict of arrays with first axis B (residuals (B, F)):
+        what ``info`` carries, in the vector environments' layout."""
+        return {
+            "peak_adhesion": self.peak_adhesion.copy(),
+            "adhesion_class": self.adhesion_class.copy(),
+            "class_name": np.array([class_names[k] for k in self.adhesion_class], dtype=object),
+            "condition": self.condition.copy(),
+            "region": np.array([REGIONS[k] for k in self.region], dtype=object),
+            "region_index": self.region.copy(),
+            "creepage": self.creepage.copy(),
+            "max_creepage": self.max_creepage.copy(),
+            "peak_creepage": self.peak_creepage.copy(),
+            "adhesion_used": self.adhesion_used.copy(),
+            "utilisation": np.abs(self.adhesion_used) / self.peak_adhesion,
+            "residuals": self.residuals.copy(),
+            "seconds_on_patch": self.seconds_on_patch.copy(),
+            "speed": self.speed.copy(),
+            "torque": self.torque.copy(),
+            "time": self.time.copy(),
+            "design_speed": self.design_speed.copy(),
+        }
+
+
+def single_info(batch_info: dict[str, np.ndarray], row: int = 0) -> dict[str, object]:
+    """One wheelset's entries of a batch info dict: Python scalars, and arrays where the entry is an array."""
+    out = {}
+    for key, value in batch_info.items():
+        item = value[row]
+        out[key] = item.item() if isinstance(item, np.generic) else item
+    return out
+
+
+class NoiseStream:
+    """Standard normal draws of one wheelset's sensors, ``width`` per decision interval, drawn from its own
+    generator ``BUFFERED_INTERVALS`` intervals at a time (a generator's stream does not depend on how it is
+    chunked, so the values are those of one draw per interval)."""
+
+    BUFFERED_INTERVALS = 16
+
+    def __init__(self, rng: np.random.Generator, width: int) -> None:
+        self.rng = rng
+        self.width = width
+        self._buffer = np.empty((0, width))
+        self._position = 0
+
+    def next(self) -> np.ndarray:
+        """The next interval's ``width`` draws."""
+        if self._position == len(self._buffer):
+            self._buffer = self.rng.standard_normal((self.BUFFERED_INTERVALS, self.width))
+            self._position = 0
+        self._position += 1
+        return self._buffer[self._position - 1]
+
+
+#: Per-wheelset episode bookkeeping, each an array with first axis B.
+_EPISODE_FIELDS = ("tick", "limit", "patch", "patch_seconds", "noise_factor", "speed_error", "design_speed")
+
+
+class WheelsetFleet:
+    """B wheelsets in independent episodes of ``config``; :meth:`start` begins one, :meth:`advance` moves all
+    by one decision interval and leaves the results in :attr:`last`."""
+
+    def __init__(self, config: EnvConfig, batch_size: int = 1, warm_up_helper: bool = True) -> None:
+        self.config = config
+        self.batch_size = int(batch_size)
+        speed = config.speed_range[0]
+        params = config.params.replace(speed=speed)
+        self.plant = WheelsetPlant(params, config.conditions[0], batch_size=self.batch_size,
+                                   time_step=config.time_step)
+        designs = self._designs(config.tracks[0], speed)
+        self.bank = FilterBank(designs, batch_size=self.batch_size, window=config.window,
+                               band_limit=config.band_limit)
+        self.n_filters = self.bank.n_filters
+        self.last = StepSummary.empty(self.batch_size, self.n_filters)
+        self.scenarios: list[Scenario | None] = [None] * self.batch_size
+        self._noise: list[NoiseStream | None] = [None] * self.batch_size
+        ticks = int(round((config.warmup_seconds + config.episode_seconds) / config.control_interval)) + 1
+        self._demand = np.zeros((self.batch_size, ticks))
+        self._patch_starts = np.full((self.batch_size, 1), np.inf)
+        self._episode = {name: np.zeros(self.batch_size, dtype=np.int64 if name in ("tick", "patch") else np.float64)
+                         for name in _EPISODE_FIELDS}
+        std = config.sensors.sample_std(config.time_step)
+        self._sample_std = np.array([std["yaw_rate"], std["lateral_accel"]])
+        self._bias = np.array([config.sensors.gyro_bias, config.sensors.accel_bias])
+        per_period = np.sqrt(config.control_samples)
+        self._period_std = np.array([std["omega_left"], std["omega_right"], std["speed"]]) / per_period
+        self._stale_peak = np.ones(self.batch_size, dtype=bool)
+        self._speed_dependent = np.zeros(self.batch_size, dtype=bool)
+        self._helper = WheelsetFleet(config, 1, warm_up_helper=False) if (
+            warm_up_helper and config.warmup_seconds > 0.0) else None
+
+    # -- episodes ------------------------------------------------------------------------------------------
+    def _designs(self, track: str, speed: float) -> tuple[KalmanBucyFilter, ...]:
+        c = self.config
+        return bank_designs(c.params, c.sensors, track, speed, c.filter3, c.time_step)
+
+    def _grid_speed(self, speed: float) -> float:
+        step = self.config.design_speed_step
+        return max(step, round(speed / step) * step)
+
+    def start(self, which: int, rng: np.random.Generator) -> None:
+        """Begin a new episode for wheelset ``which``, drawn from ``rng``, and run its warm-up; the others are
+        untouched. :attr:`last` then holds its first observation's data."""
+        scenario = draw_scenario(self.config, rng)
+        noise_rng = rng.spawn(1)[0]
+        warmup_steps = int(round(self.config.warmup_seconds / self.config.decision_interval))
+        if self._helper is None or warmup_steps == 0:
+            self._load(which, scenario, noise_rng)
+        else:
+            helper = self._helper
+            helper._load(0, scenario, noise_rng)
+            helper.advance(intervals=warmup_steps)
+            self._adopt(which, helper)
+        self.last.time[which] = 0.0
+        self.last.steps[which] = 0
+
+    def _load(self, b: int, scenario: Scenario, noise_rng: np.random.Generator) -> None:
+        """Put wheelset b at the start of ``scenario``: rolling freely, centred on the track, empty windows."""
+        params = self.config.params
+        state = np.zeros(N_STATES)
+        state[V] = scenario.speed
+        state[Y] = float(scenario.track.at(0.0))
+        state[OMEGA_L] = state[OMEGA_R] = scenario.speed / params.wheel_radius
+        self.plant.restart(b, state, scenario.track, scenario.patch_curves[0])
+        design_speed = self._grid_speed(scenario.speed)
+        self.bank.set_filters(b, self._designs(scenario.track_name, design_speed))
+        self.bank.reset(b)
+        self.scenarios[b] = scenario
+        periods = self.config.decision_samples // self.config.control_samples
+        self._noise[b] = NoiseStream(noise_rng, 2 * self.config.decision_samples + 3 * periods)
+        self._demand[b] = scenario.demand
+        if len(scenario.patch_starts) > self._patch_starts.shape[1]:
+            grown = np.full((self.batch_size, len(scenario.patch_starts)), np.inf)
+            grown[:, : self._patch_starts.shape[1]] = self._patch_starts
+            self._patch_starts = grown
+        self._patch_starts[b] = np.inf
+        self._patch_starts[b, : len(scenario.patch_starts)] = scenario.patch_starts
+        episode = self._episode
+        episode["tick"][b] = 0
+        episode["limit"][b] = 1.0
+        episode["patch"][b] = 0
+        episode["patch_seconds"][b] = 0.0
+        episode["noise_factor"][b] = scenario.noise_factor
+        episode["speed_error"][b] = scenario.speed_reference_error
+        episode["design_speed"][b] = design_speed
+        self._summarise_start(b, scenario, design_speed)
+        self._stale_peak[b] = True
+        self._speed_dependent[b] = scenario.patch_curves[0].speed_dependent
+
+    def _summarise_start(self, b: int, scenario: Scenario, design_speed: float) -> None:
+        """The summary row of a wheelset that has not moved yet: no samples, nothing measured."""
+        last = self.last
+        curve = scenario.patch_curves[0]
+        peak_creepage, peak_adhesion = curve_peak(curve, scenario.speed)
+        for field in fields(last):
+            getattr(last, field.name)[b] = 0
+        last.measured_speed[b] = scenario.speed * (1.0 + scenario.speed_reference_error)
+        last.speed[b] = scenario.speed
+        last.peak_adhesion[b] = peak_adhesion
+        last.peak_creepage[b] = peak_creepage
+        last.adhesion_class[b] = adhesion_class(peak_adhesion, self.config.thresholds)
+        last.condition[b] = curve.name
+        last.multiplier[b] = 1.0
+        last.design_speed[b] = design_speed
+
+    def _adopt(self, b: int, other: "WheelsetFleet", source: int = 0) -> None:
+        """Wheelset b := wheelset ``source`` of ``other`` (same config): plant, bank, episode and summary."""
+        scenario = other.scenarios[source]
+        self.plant.restart(b, other.plant.state[source], scenario.track,
+                           other.plant.curves[source])
+        self.bank.transplant(b, other.bank, source)
+        self.scenarios[b] = scenario
+        self._noise[b] = other._noise[source]
+        self._demand[b] = other._demand[source]
+        width = other._patch_starts.shape[1]
+        if width > self._patch_starts.shape[1]:
+            grown = np.full((self.batch_size, width), np.inf)
+            grown[:, : self._patch_starts.shape[1]] = self._patch_starts
+            self._patch_starts = grown
+        self._patch_starts[b] = np.inf
+        self._patch_starts[b, :width] = other._patch_starts[source]
+        for name in _EPISODE_FIELDS:
+            self._episode[name][b] = other._episode[name][source]
+        self.last.copy_row(b, other.last, source)
+        self._stale_peak[b] = True
+        self._speed_dependent[b] = other._speed_dependent[source]
+
+    # -- one decision interval ------------------------------------------------------------------------------
+    def _draw_noise(self, intervals: int) -> tuple[np.ndarray, np.ndarray]:
+        """Sensor noise of ``intervals`` decision intervals: per-sample gyro/accel (n, B, 2), per-period wheel
+        speeds and speed reference (B, periods, 3), each wheelset from its own generator."""
+        c = self.config
+        n, periods = c.decision_samples, c.decision_samples // c.control_samples
+        samples = np.empty((self.batch_size, intervals, 2 * n + 3 * periods))
+        for b, stream in enumerate(self._noise):
+            for interval in range(intervals):
+                samples[b, interval] = stream.next()
+        factor = self._episode["noise_factor"].reshape(-1, 1, 1)
+        inertial = samples[:, :, : 2 * n].reshape(self.batch_size, intervals * n, 2) * self._sample_std * factor
+        drive = samples[:, :, 2 * n:].reshape(self.batch_size, intervals * periods, 3) * self._period_std * factor
+        return inertial.transpose(1, 0, 2), drive
+
+    def advance(self, command: np.ndarray | None = None, intervals: int = 1) -> StepSummary:
+        """Run every wheelset through ``intervals`` decision intervals (one by default; the warm-up runs its
+        whole length at once). ``command`` (B,) is the multiplier of the demand (TractionControl's action),
+        or None for the drive's own slip protection. Returns :attr:`last`, which then summarises the whole run
+        (its means are over all the intervals, its residuals those at the end)."""
+        c = self.config
+        episode = self._episode
+        inertial_noise, drive_noise = self._draw_noise(intervals)
+        signals = np.empty((self.batch_size, intervals * c.decision_samples, len(SIGNAL_NAMES)))  # wheelset-major
+        torques = np.empty((c.control_samples, self.batch_size))
+        measured = np.empty((self.batch_size, 3))
+        applied = np.empty(self.batch_size)
+        use_command = command is not None
+        multiplier = np.ascontiguousarray(command, dtype=np.float64) if use_command else episode["limit"]
+        status = _drive(self.plant.kernel_inputs(torques, signals), self._demand, episode["tick"], episode["limit"],
+                        multiplier, use_command, drive_noise, episode["speed_error"], c.params.wheel_radius,
+                        2.0 * c.params.normal_load * c.params.wheel_radius, c.slip_threshold, c.slip_cut,
+                        c.slip_recovery * c.control_interval, measured, applied)
+        self.plant.check_status(*status)
+        measurements = signals[:, :, _SENSOR_CHANNELS].transpose(1, 0, 2) + self._bias + inertial_noise
+        residuals = self.bank.run(measurements).residuals[-1]
+        last_tick = self._demand.shape[1] - 1
+        demand = self._demand[np.arange(self.batch_size), np.minimum(episode["tick"], last_tick)]
+        self._summarise(signals, residuals, applied, measured, demand, multiplier.copy(), intervals)
+        self._next_patch()
+        self._reschedule()
+        return self.last
+
+    def _summarise(self, signals: np.ndarray, residuals: np.ndarray, torque: np.ndarray, measured: np.ndarray,
+                   demand: np.ndarray, multiplier: np.ndarray, intervals: int) -> None:
+        """Fill :attr:`last` from the interval's wheelset-major signals (B, n, N_SIGNALS) and the rest."""
+        c = self.config
+        last = self.last
+        means = _sample_means(signals, _TRUTH_CHANNELS)  # creepage left, right, tractive force
+        last.residuals[:] = residuals
+        last.torque[:] = torque
+        last.demand[:] = demand
+        last.multiplier[:] = multiplier
+        last.measured_creepage[:] = measured[:, :2]
+        last.measured_speed[:] = measured[:, 2]
+        last.creepage[:] = 0.5 * (means[:, 0] + means[:, 1])
+        last.creepage_magnitude[:] = np.maximum(np.abs(means[:, 0]), np.abs(means[:, 1]))
+        last.max_creepage[:] = _largest_magnitude(signals, _TRUTH_CHANNELS[:2])
+        last.adhesion_used[:] = means[:, 2] / (2.0 * c.params.normal_load)
+        last.speed[:] = self.plant.state[:, V]
+        for b in np.flatnonzero(self._stale_peak | self._speed_dependent):  # the rest keep their rail's peak
+            curve = self.plant.curves[b]
+            last.peak_creepage[b], last.peak_adhesion[b] = curve_peak(curve, last.speed[b])
+            last.condition[b] = curve.name
+        self._stale_peak[:] = False
+        last.adhesion_class[:] = adhesion_class(last.peak_adhesion, c.thresholds)
+        utilisation = np.abs(last.adhesion_used) / last.peak_adhesion
+        last.region[:] = np.where(last.creepage_magnitude > last.peak_creepage, 2,
+                                  np.where(utilisation >= SATURATION_UTILISATION, 1, 0))
+        self._episode["patch_seconds"] += intervals * c.decision_interval
+        last.seconds_on_patch[:] = self._episode["patch_seconds"]
+        last.time += intervals * c.decision_interval
+        last.steps += intervals
+        last.design_speed[:] = self._episode["design_speed"]
+
+    def _next_patch(self) -> None:
+        """Give the wheelsets that crossed into a new patch its rail condition, from the next interval on."""
+        patch = (self.plant.state[:, X, None] >= self._patch_starts).sum(axis=1) - 1
+        moved = np.flatnonzero(patch != self._episode["patch"])
+        if moved.size:
+            curves = [self.scenarios[b].patch_curves[min(patch[b], len(self.scenarios[b].patch_curves) - 1)]
+                      for b in moved]
+            self.plant.set_conditions(curves, which=moved)
+            self._stale_peak[moved] = True
+            self._speed_dependent[moved] = [curve.speed_dependent for curve in curves]
+            self._episode["patch"][moved] = patch[moved]
+            self._episode["patch_seconds"][moved] = 0.0
+
+    def _reschedule(self) -> None:
+        """Redesign the bank of wheelsets whose measured speed left their design cell (gain scheduling)."""
+        design = self._episode["design_speed"]
+        away = np.abs(self.last.measured_speed - design) > 0.75 * self.config.design_speed_step
+        for b in np.flatnonzero(away):
+            speed = self._grid_speed(self.last.measured_speed[b])
+            self.bank.set_filters(b, self._designs(self.scenarios[b].track_name, speed))
+            design[b] = speed

@@ -1,0 +1,72 @@
+"""The observation both environments share: the bank's residual vector, plus what a train measures.
+
+Features, in order (float32; bounds are those of the Box space, values are clipped into them):
+
+==========================  ===================  ==============================================================
+name                        bounds               meaning
+==========================  ===================  ==============================================================
+residual_1 .. residual_4    [0, ceiling]         normalised RMS residual of filters 1-4 at the decision (-)
+torque_ratio                [-1, 1]              mean applied torque / (2 N r_o 0.5): as adhesion, over 0.5
+creepage_left_percent       [-100, 100]          100 (r_o omega_L / v_ref - 1) from wheel speed and speed ref.
+creepage_right_percent      [-100, 100]          the same for the right (driven) wheel
+speed_ratio                 [0, 1]               speed reference / 100 m/s
+demand_ratio (traction)     [-1, 1]              the driver's demand as adhesion, over 0.5
+command (traction)          [0, 1]               the multiplier of the demand in force (the last command)
+==========================  ===================  ==============================================================
+
+``observation="residuals"`` keeps only the residuals; ``"residuals+measured"`` (the default, see
+docs/environments.md for the measurement that chose it) adds the next four. TractionControl always has all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from .config import ADHESION_REFERENCE, EnvConfig
+from .fleet import StepSummary
+from .params import MAX_SPEED
+
+RESIDUAL_NAMES = ("residual_1", "residual_2", "residual_3", "residual_4")
+MEASURED_NAMES = ("torque_ratio", "creepage_left_percent", "creepage_right_percent", "speed_ratio")
+DRIVE_NAMES = ("demand_ratio", "command")
+_BOUNDS = {"torque_ratio": (-1.0, 1.0), "creepage_left_percent": (-100.0, 100.0),
+           "creepage_right_percent": (-100.0, 100.0), "speed_ratio": (0.0, 1.0), "demand_ratio": (-1.0, 1.0),
+           "command": (0.0, 1.0)}
+
+
+def observation_names(config: EnvConfig, drive: bool = False) -> tuple[str, ...]:
+    """Names of the observation's features for ``config``; ``drive`` adds TractionControl's two."""
+    names = RESIDUAL_NAMES
+    if drive or config.observation == "residuals+measured":
+        names = names + MEASURED_NAMES
+    return names + DRIVE_NAMES if drive else names
+
+
+def observation_bounds(config: EnvConfig, drive: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 bounds of one observation, from the module's table."""
+    names = observation_names(config, drive)
+    low = np.array([0.0 if n in RESIDUAL_NAMES else _BOUNDS[n][0] for n in names], dtype=np.float32)
+    high = np.array([config.residual_ceiling if n in RESIDUAL_NAMES else _BOUNDS[n][1] for n in names],
+                    dtype=np.float32)
+    return low, high
+
+
+def observation_space(config: EnvConfig, drive: bool = False) -> spaces.Box:
+    """The Box of one observation (float32, bounds of the module's table)."""
+    low, high = observation_bounds(config, drive)
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def build_observations(summary: StepSummary, config: EnvConfig, bounds: tuple[np.ndarray, np.ndarray],
+                       drive: bool = False) -> np.ndarray:
+    """(B, n_features) float32 observations of every wheelset of a fleet's latest summary, clipped to
+    ``bounds`` (observation_bounds)."""
+    normal_load, radius = config.params.normal_load, config.params.wheel_radius
+    columns = [summary.residuals]
+    if drive or config.observation == "residuals+measured":
+        columns += [(summary.torque / (2.0 * normal_load * radius * ADHESION_REFERENCE))[:, None],
+                    100.0 * summary.measured_creepage, (summary.measured_speed / MAX_SPEED)[:, None]]
+    if drive:
+        columns += [(summary.demand / ADHESION_REFERENCE)[:, None], summary.multiplier[:, None]]
+    return np.clip(np.concatenate(columns, axis=1), bounds[0], bounds[1]).astype(np.float32)

@@ -1,0 +1,98 @@
+"""One randomised episode: the track section, its contamination patches, the run's speed, sensors and demand.
+
+:func:`draw_scenario` is a pure function of an :class:`EnvConfig` and a ``numpy.random.Generator``: the same
+generator state gives the same scenario, bit for bit. Draws, in order:
+
+1. initial speed, uniform in ``speed_range`` (m/s);
+2. track class, uniform over ``tracks``, and a track synthesised from its spectrum (track.py) long enough for
+   the fastest run the episode allows (spacing 0.1 m: ten points on the shortest 1 m wavelength);
+3. sensor noise factor, uniform in ``noise_range``, and the speed reference's relative error, uniform in
+   +-``speed_reference_error``;
+4. patches: lengths uniform in ``patch_length`` (m) until the section is covered, each with a condition drawn
+   uniformly from the config's split (``train_conditions`` or ``heldout_conditions``, never both);
+5. the driver's demand: phases of uniform duration in ``demand_phase_seconds``, each coasting, moderate or
+   high with the probabilities ``demand_mix``, at a level uniform in ``moderate_demand`` / ``high_demand``;
+   the drive follows it at most at ``demand_rate`` per second. The warm-up coasts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ADHESION_REFERENCE, EnvConfig
+from .creep import CreepCurve
+from .track import TrackProfile, alignment_spectrum, synthesise
+
+#: Spacing of the synthesised tracks, m.
+TRACK_SPACING = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """Everything random about one episode. Distances in m from the episode's start, demand as adhesion."""
+
+    speed: float
+    """Initial forward speed, m/s."""
+    track_name: str
+    track: TrackProfile
+    noise_factor: float
+    """Factor on every sensor noise density, -."""
+    speed_reference_error: float
+    """Relative error of the speed reference the train measures creepage against, -."""
+    patch_starts: np.ndarray
+    """Start of each patch, m (the first is 0)."""
+    patch_curves: tuple[CreepCurve, ...]
+    demand: np.ndarray
+    """Demanded adhesion, torque / (2 N r_o), at each control period from the start of the warm-up (signed:
+    negative in braking mode), -."""
+
+    def patch_at(self, distance: float) -> int:
+        """Index of the patch the wheelset is on at ``distance`` (m)."""
+        return int(np.searchsorted(self.patch_starts, distance, side="right") - 1)
+
+
+def longest_run(config: EnvConfig, speed: float) -> float:
+    """Upper bound on the distance (m) covered in warm-up plus episode from ``speed`` (m/s), at the largest
+    acceleration a demand can give, 2 N ADHESION_REFERENCE / M_v."""
+    seconds = config.warmup_seconds + config.episode_seconds
+    acceleration = 2.0 * config.params.normal_load * ADHESION_REFERENCE / config.params.vehicle_mass
+    return speed * seconds + 0.5 * acceleration * seconds**2
+
+
+def _demand_profile(config: EnvConfig, rng: np.random.Generator) -> np.ndarray:
+    """Demanded adhesion at each control period: warm-up coasting, then random phases, each approached from
+    the previous level at ``demand_rate`` (a straight ramp, then held)."""
+    warmup_ticks = int(round(config.warmup_seconds / config.control_interval))
+    ticks = warmup_ticks + int(round(config.episode_seconds / config.control_interval)) + 1
+    step = config.demand_rate * config.control_interval
+    demand = np.zeros(ticks)
+    tick, current = warmup_ticks, 0.0
+    while tick < ticks:
+        duration = max(int(round(rng.uniform(*config.demand_phase_seconds) / config.control_interval)), 1)
+        kind = rng.choice(3, p=config.demand_mix)
+        target = (0.0, rng.uniform(*config.moderate_demand), rng.uniform(*config.high_demand))[kind]
+        travelled = np.minimum(step * np.arange(1, duration + 1), abs(target - current))
+        phase = current + np.sign(target - current) * travelled
+        demand[tick:tick + duration] = phase[: ticks - tick]
+        tick, current = tick + duration, float(phase[-1])
+    return demand if config.mode == "traction" else -demand
+
+
+def draw_scenario(config: EnvConfig, rng: np.random.Generator) -> Scenario:
+    """Draw one episode's scenario from ``rng`` (see the module docstring for what, and in which order)."""
+    speed = float(rng.uniform(*config.speed_range))
+    track_name = config.tracks[int(rng.integers(len(config.tracks)))]
+    length = longest_run(config, speed) + 10.0
+    track = synthesise(alignment_spectrum(track_name), length=length, spacing=TRACK_SPACING, rng=rng, name=track_name)
+    noise_factor = float(rng.uniform(*config.noise_range))
+    speed_error = float(rng.uniform(-1.0, 1.0) * config.speed_reference_error)
+    curves = config.conditions
+    starts = [0.0]
+    chosen = [curves[int(rng.integers(len(curves)))]]
+    while starts[-1] < length:
+        starts.append(starts[-1] + float(rng.uniform(*config.patch_length)))
+        chosen.append(curves[int(rng.integers(len(curves)))])
+    demand = _demand_profile(config, rng)
+    return Scenario(speed, track_name, track, noise_factor, speed_error, np.array(starts), tuple(chosen), demand)
