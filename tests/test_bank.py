@@ -308,3 +308,54 @@ def test_any_corruption_is_flagged_exactly_and_never_reaches_the_residuals(bad):
     assert np.flatnonzero(output.dropped[:, 0]).tolist() == expected
     assert np.all(np.isfinite(output.residuals)) and np.all(np.isfinite(output.ratios))
     assert np.all(np.isnan(output.innovations[expected, 0]))
+
+
+def test_reset_of_one_wheelset_leaves_the_others_running(record):
+    z = np.stack([record, record[::-1]], axis=1)
+    bank = FilterBank(FILTERS, batch_size=2)
+    bank.run(z[:1000])
+    bank.reset(which=1)
+    out = bank.run(z[1000:]).residuals
+    alone = FilterBank(FILTERS)
+    alone.run(z[:1000, 0])
+    fresh = FilterBank(FILTERS)
+    np.testing.assert_array_equal(out[:, 0], alone.run(z[1000:, 0]).residuals[:, 0])
+    np.testing.assert_array_equal(out[:, 1], fresh.run(z[1000:, 1]).residuals[:, 0])
+
+
+def test_set_filters_changes_one_wheelset_and_keeps_its_estimates(record):
+    other = design_bank(paper_designs(), BankSetup(speed=25.0))
+    z = np.stack([record, record], axis=1)
+    bank = FilterBank(FILTERS, batch_size=2)
+    bank.run(z[:1000])
+    bank.set_filters(1, other)
+    out = bank.run(z[1000:]).residuals
+    reference = FilterBank(FILTERS)
+    reference.run(z[:1000, 0])
+    np.testing.assert_array_equal(out[:, 0], reference.run(z[1000:, 0]).residuals[:, 0])
+    switched = FilterBank(FILTERS)
+    switched.run(z[:1000, 0])
+    switched.set_filters(0, other)
+    np.testing.assert_array_equal(out[:, 1], switched.run(z[1000:, 0]).residuals[:, 0])
+    assert not np.array_equal(out[:, 0], out[:, 1])
+
+
+def test_transplant_continues_another_banks_run(record):
+    source = FilterBank(FILTERS)
+    source.run(record[:1000])
+    target = FilterBank(FILTERS, batch_size=3)
+    target.transplant(2, source)
+    continued = target.run(np.repeat(record[1000:, None], 3, axis=1)).residuals[:, 2]
+    np.testing.assert_array_equal(continued, source.run(record[1000:]).residuals[:, 0])
+
+
+@pytest.mark.parametrize("call", [lambda bank: bank.reset(which=5), lambda bank: bank.set_filters(-1, FILTERS),
+                                  lambda bank: bank.set_filters(0, FILTERS[:3])])
+def test_bad_wheelset_edits_are_refused(call):
+    with pytest.raises(ParameterError):
+        call(FilterBank(FILTERS, batch_size=2))
+
+
+def test_set_filters_is_refused_in_the_time_varying_form():
+    with pytest.raises(ParameterError, match="steady"):
+        FilterBank(FILTERS, time_varying=True).set_filters(0, FILTERS)

@@ -369,3 +369,32 @@ def test_recorded_tractive_force_is_the_sum_of_the_wheels_creep_forces():
     left, _ = creep_forces(curve, output.creepage_left[0, 0], output.creepage_lateral[0, 0], PARAMS.normal_load)
     right, _ = creep_forces(curve, output.creepage_right[0, 0], output.creepage_lateral[0, 0], PARAMS.normal_load)
     assert output.tractive_force[0, 0] == pytest.approx(float(left + right), rel=1e-12)
+
+
+def test_restart_of_one_wheelset_leaves_the_others_untouched():
+    tracks = [synthesise(fra_alignment(4), length=400.0, seed=s) for s in (1, 2)]
+    plant = WheelsetPlant(PARAMS, "C_A", tracks)
+    plant.step(3000.0, 200)
+    kept = plant.state[0].copy()
+    new_track = synthesise(fra_alignment(5), length=900.0, seed=3)
+    start = steady_traction_state(PARAMS, "C_C", 1000.0)
+    plant.restart(1, start, new_track, "C_C")
+    np.testing.assert_array_equal(plant.state[0], kept)
+    np.testing.assert_array_equal(plant.state[1], start)
+    assert plant.curves[1].name == "C_C" and plant.tracks[1] is new_track
+    alone = WheelsetPlant(PARAMS, "C_C", new_track)
+    alone.reset(start)
+    np.testing.assert_array_equal(plant.step(1000.0, 300).signals[:, 1], alone.step(1000.0, 300).signals[:, 0])
+
+
+@pytest.mark.parametrize("which, state", [(2, None), (-1, None), (0, np.zeros(3)), (0, "nan"), (0, "slow")])
+def test_bad_restart_is_refused(which, state):
+    plant = WheelsetPlant(PARAMS, "C_A", batch_size=2)
+    good = plant.state[0].copy()
+    if state is None:
+        state = good
+    elif isinstance(state, str):
+        kind, state = state, good.copy()
+        state[V] = np.nan if kind == "nan" else 0.5
+    with pytest.raises((ParameterError, InputShapeError, SpeedRangeError)):
+        plant.restart(which, state)

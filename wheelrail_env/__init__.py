@@ -35,9 +35,9 @@ from .filters import BankSetup, DesignPoint, KalmanBucyFilter, design_bank, desi
 from .linear import reformulated_model, small_signal_model
 from .params import WheelsetParams
 from .plant import WheelsetPlant, max_stable_step, state_derivative, steady_traction_state
+from .registration import ENVIRONMENTS, register_environments
 from .sensors import Sensors, SensorSpec
 from .simulate import SimulationConfig, simulate
-from .registration import ENVIRONMENTS, register_environments
 from .track import TrackProfile, alignment_spectrum, synthesise
 from .traction_env import TractionControlEnv
 from .vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv

@@ -42,7 +42,8 @@ CLASS_TOLERANCE = 1e-9
 #: contaminants. Each default class holds at least one of them.
 DEFAULT_TRAIN_CONDITIONS = ("C_A", "C_B", "C_C", "C_D", "dry", "wet", "damp", "ice", "oil", "leaves", "sanded",
                             "polach-dry", "polach-wet")
-#: The paper's remaining curves, never drawn in training episodes: one per default class.
+#: The paper's remaining curves, never drawn in training episodes: peaks 0.35, 0.25, 0.15, 0.03, so classes 3, 3,
+#: 2 and 0 (none lies in [0.05, 0.10); pass heldout_conditions to test that class on unseen curves).
 DEFAULT_HELDOUT_CONDITIONS = ("C_E", "C_F", "C_G", "C_H")
 
 #: Reference adhesion of the torque features and of the demand: torque / (2 N r_o ADHESION_REFERENCE).

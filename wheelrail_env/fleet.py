@@ -286,10 +286,11 @@ class WheelsetFleet:
         step = self.config.design_speed_step
         return max(step, round(speed / step) * step)
 
-    def start(self, which: int, rng: np.random.Generator) -> None:
-        """Begin a new episode for wheelset ``which``, drawn from ``rng``, and run its warm-up; the others are
-        untouched. :attr:`last` then holds its first observation's data."""
-        scenario = draw_scenario(self.config, rng)
+    def start(self, which: int, rng: np.random.Generator, scenario: Scenario | None = None) -> None:
+        """Begin a new episode for wheelset ``which``, drawn from ``rng`` (or the given ``scenario``, whose
+        sensor noise still comes from ``rng``), and run its warm-up; the others are untouched. :attr:`last`
+        then holds its first observation's data."""
+        scenario = draw_scenario(self.config, rng) if scenario is None else scenario
         noise_rng = rng.spawn(1)[0]
         warmup_steps = int(round(self.config.warmup_seconds / self.config.decision_interval))
         if self._helper is None or warmup_steps == 0:

@@ -22,8 +22,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .adhesion_env import (class_names, continuous_reward, discrete_actions, estimate_from_action,
-                           estimation_reward, truncated_now)
+from .adhesion_env import (
+    class_names,
+    continuous_reward,
+    discrete_actions,
+    estimate_from_action,
+    estimation_reward,
+    truncated_now,
+)
 from .config import EnvConfig, adhesion_class, make_config
 from .errors import InputShapeError
 from .fleet import WheelsetFleet

@@ -1,0 +1,146 @@
+"""Claims of adhesion_env.py: the Gymnasium contract (spaces, seeding, truncation, errors), the reward's
+asymmetry, truth in info about the observation it comes with, and the frames of rgb_array rendering."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from wheelrail_env.adhesion_env import (
+    ADHESION_SCALE,
+    AdhesionEstimationEnv,
+    continuous_reward,
+    estimate_from_action,
+    estimation_reward,
+)
+from wheelrail_env.config import REGIONS, EnvConfig
+from wheelrail_env.errors import InputShapeError
+
+SHORT = {"episode_seconds": 2.0}
+INFO_KEYS = {"peak_adhesion", "adhesion_class", "class_name", "condition", "region", "region_index", "creepage",
+             "max_creepage", "peak_creepage", "adhesion_used", "utilisation", "residuals", "seconds_on_patch",
+             "speed", "torque", "time", "design_speed"}
+
+
+def rollout(env, seed, actions):
+    observation, info = env.reset(seed=seed)
+    steps = [(observation, 0.0, False, False, info)]
+    for action in actions:
+        steps.append(env.step(action))
+    return steps
+
+
+def test_reward_is_one_when_right_and_heavier_when_over_estimating():
+    config = EnvConfig()
+    true = np.array([1, 1, 1, 1])
+    np.testing.assert_array_equal(estimation_reward(np.array([1, 0, 2, 3]), true, config), [1.0, -1.0, -2.0, -4.0])
+    config = EnvConfig(overestimate_penalty=3.0, underestimate_penalty=0.5)
+    np.testing.assert_array_equal(estimation_reward(np.array([3, 0]), np.array([0, 3]), config), [-9.0, -1.5])
+
+
+def test_continuous_reward_and_action_map():
+    config = EnvConfig()
+    np.testing.assert_allclose(estimate_from_action(np.array([-1.0, 0.0, 1.0, 7.0])), [0.0, 0.25, 0.5, 0.5])
+    np.testing.assert_allclose(continuous_reward(np.array([0.2, 0.25, 0.15]), np.array([0.2, 0.2, 0.2]), config),
+                               [1.0, 1.0 - 2.0 * 0.05 / ADHESION_SCALE, 1.0 - 0.05 / ADHESION_SCALE], atol=1e-12)
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    actions = [k % 4 for k in range(15)]
+    first = rollout(AdhesionEstimationEnv(**SHORT), 7, actions)
+    second = rollout(AdhesionEstimationEnv(**SHORT), 7, actions)
+    for a, b in zip(first, second):
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:4] == b[1:4]
+        assert a[4].keys() == b[4].keys()
+        for key in a[4]:
+            np.testing.assert_array_equal(a[4][key], b[4][key])
+    other = rollout(AdhesionEstimationEnv(**SHORT), 8, actions)
+    assert not np.array_equal(first[5][0], other[5][0])
+
+
+def test_reset_without_seed_continues_the_generator():
+    env = AdhesionEstimationEnv(**SHORT)
+    first, _ = env.reset(seed=3)
+    second, _ = env.reset()
+    again = AdhesionEstimationEnv(**SHORT)
+    again.reset(seed=3)
+    np.testing.assert_array_equal(again.reset()[0], second)
+    assert not np.array_equal(first, second)
+
+
+def test_reward_scores_the_action_against_the_observation_it_answers():
+    env = AdhesionEstimationEnv(**SHORT)
+    _, info = env.reset(seed=2)
+    for _ in range(10):
+        truth = info["adhesion_class"]
+        action = (truth + 1) % 4
+        _, reward, _, _, info = env.step(action)
+        assert reward == estimation_reward(np.array(action), np.array(truth), env.config)
+        assert info["estimated_class"] == action
+
+
+def test_info_carries_the_truth():
+    env = AdhesionEstimationEnv(**SHORT)
+    observation, info = env.reset(seed=0)
+    assert INFO_KEYS <= set(info)
+    _, _, _, _, info = env.step(0)
+    assert info["region"] in REGIONS and REGIONS[info["region_index"]] == info["region"]
+    assert info["condition"] in env.config.train_conditions
+    np.testing.assert_allclose(env.step(0)[0][:4], np.minimum(env._info["residuals"], env.config.residual_ceiling),
+                               rtol=1e-6)
+    assert info["residuals"].shape == (4,) and info["residuals"].dtype == np.float64
+
+
+def test_episode_truncates_at_its_time_limit_and_never_terminates():
+    env = AdhesionEstimationEnv(episode_seconds=1.0)
+    env.reset(seed=0)
+    flags = [env.step(0)[2:4] for _ in range(10)]
+    assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])
+
+
+def test_braking_train_truncates_when_it_stops():
+    env = AdhesionEstimationEnv(mode="braking", speed_range=(6.0, 6.0), min_speed=5.0, episode_seconds=60.0,
+                                train_conditions=("C_A",), demand_mix=(0.0, 0.0, 1.0), high_demand=(0.3, 0.3),
+                                demand_phase_seconds=(60.0, 60.0))
+    env.reset(seed=0)
+    for _ in range(600):
+        _, _, terminated, truncated, info = env.step(3)
+        if truncated:
+            break
+    assert truncated and not terminated and info["speed"] < 5.0 and info["time"] < 60.0
+
+
+@pytest.mark.parametrize("action", [4, -1, 1.5, "a", [1, 2], np.nan, True])
+def test_bad_action_is_refused(action):
+    env = AdhesionEstimationEnv(**SHORT)
+    env.reset(seed=0)
+    with pytest.raises(InputShapeError):
+        env.step(action)
+
+
+def test_step_before_reset_is_refused():
+    with pytest.raises(gym.error.ResetNeeded):
+        AdhesionEstimationEnv(**SHORT).step(0)
+
+
+def test_continuous_variant_reports_its_estimate():
+    env = AdhesionEstimationEnv(action_type="continuous", **SHORT)
+    _, info = env.reset(seed=0)
+    assert env.action_space.shape == (1,) and env.action_space.dtype == np.float32
+    _, reward, _, _, step_info = env.step(np.array([0.0], dtype=np.float32))
+    assert step_info["estimated_peak_adhesion"] == 0.25
+    assert reward == pytest.approx(float(continuous_reward(np.array(0.25), np.array(info["peak_adhesion"]),
+                                                            env.config)))
+    with pytest.raises(InputShapeError):
+        env.step(np.array([np.inf]))
+
+
+def test_rgb_array_render_gives_a_frame():
+    env = AdhesionEstimationEnv(render_mode="rgb_array", **SHORT)
+    env.reset(seed=0)
+    env.step(2)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    assert AdhesionEstimationEnv(**SHORT).render() is None
+    with pytest.raises(gym.error.Error):
+        AdhesionEstimationEnv(render_mode="human")

@@ -1,0 +1,94 @@
+"""Claims of config.py: every option is a field, unknown or invalid options are refused by name, the
+train and held-out sets cannot overlap, and the classes follow the paper's thresholds."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wheelrail_env  # noqa: F401 - registers the ids
+from wheelrail_env.config import (
+    ADHESION_CLASS_NAMES,
+    DEFAULT_HELDOUT_CONDITIONS,
+    DEFAULT_TRAIN_CONDITIONS,
+    ConfigError,
+    EnvConfig,
+    adhesion_class,
+    make_config,
+)
+from wheelrail_env.creep import ExponentialCurve, creep_curve
+
+
+def test_defaults_hold_the_papers_held_out_curves_apart():
+    config = EnvConfig()
+    assert set(config.heldout_conditions) == {"C_E", "C_F", "C_G", "C_H"}
+    assert not set(DEFAULT_TRAIN_CONDITIONS) & set(DEFAULT_HELDOUT_CONDITIONS)
+    assert {curve.name for curve in config.conditions} == set(DEFAULT_TRAIN_CONDITIONS)
+
+
+def classes_of(names):
+    return {int(adhesion_class(creep_curve(name).peak_adhesion(20.0))) for name in names}
+
+
+def test_every_default_class_has_training_curves_and_the_held_out_set_spans_three():
+    """C_E, C_F, C_G, C_H peak at 0.35, 0.25, 0.15, 0.03: no held-out curve lies in [0.05, 0.10)."""
+    assert classes_of(DEFAULT_TRAIN_CONDITIONS) == {0, 1, 2, 3}
+    assert classes_of(DEFAULT_HELDOUT_CONDITIONS) == {0, 2, 3}
+
+
+@pytest.mark.parametrize("name, expected", [("C_H", 0), ("C_D", 1), ("C_C", 2), ("C_G", 2), ("C_F", 3), ("C_A", 3)])
+def test_papers_curves_fall_in_the_papers_classes(name, expected):
+    """Curves built to peak exactly on a threshold (C_D 0.05, C_C 0.10, C_F 0.25) belong to the class above."""
+    assert adhesion_class(creep_curve(name).peak_adhesion()) == expected
+    assert len(ADHESION_CLASS_NAMES) == 4
+
+
+def test_make_config_replaces_fields():
+    config = make_config(episode_seconds=5.0, tracks=["fra4"])
+    assert config.episode_seconds == 5.0 and config.tracks == ("fra4",)
+
+
+def test_unknown_option_is_named():
+    with pytest.raises(ConfigError, match="'episode_length'"):
+        make_config(episode_length=3.0)
+
+
+@pytest.mark.parametrize("option, value", [
+    ("episode_seconds", -1.0), ("decision_interval", 0.0105), ("control_interval", 0.03), ("speed_range", (30, 10)),
+    ("speed_range", (1.0, 20.0)), ("tracks", ("fra9",)), ("tracks", "fra4"), ("noise_range", (1.0,)),
+    ("demand_mix", (0.5, 0.5, 0.5)), ("high_demand", (0.2, 0.9)), ("observation", "pixels"), ("mode", "coast"),
+    ("split", "test"), ("action_type", "multi"), ("thresholds", (0.2, 0.1)), ("slip_cut", 1.5),
+    ("band_limit", 900.0), ("speed_reference_error", float("nan")), ("train_conditions", ("C_A", "snow")),
+    ("min_speed", 40.0), ("filter3", "C_Z"), ("time_step", 0.02), ("params", "default"),
+])
+def test_invalid_option_is_refused_by_name(option, value):
+    with pytest.raises(ConfigError, match=option):
+        make_config(**{option: value})
+
+
+def test_a_curve_in_both_sets_is_refused_even_renamed():
+    copy_of_ce = ExponentialCurve.from_peak(0.35, 0.01, 0.5, 10.0, "my curve")
+    with pytest.raises(ConfigError, match="disjoint"):
+        make_config(train_conditions=("C_A", "C_E"))
+    with pytest.raises(ConfigError, match="disjoint"):
+        make_config(train_conditions=("C_A", copy_of_ce))
+
+
+def test_a_filter_designed_on_a_held_out_curve_is_refused():
+    with pytest.raises(ConfigError, match="filter3"):
+        make_config(filter3="C_H")
+    assert make_config(filter3="C_H", heldout_conditions=("C_E",)).filter3 == "C_H"
+
+
+def test_gymnasium_make_passes_options_and_names_bad_ones():
+    env = gym.make("WheelRail/AdhesionEstimation-v0", episode_seconds=3.0)
+    assert env.unwrapped.config.episode_seconds == 3.0
+    with pytest.raises(ConfigError, match="'windoww'"):
+        gym.make("WheelRail/AdhesionEstimation-v0", windoww=2.0)
+    with pytest.raises(ConfigError, match="window"):
+        gym.make("WheelRail/TractionControl-v0", window=-1.0)
+
+
+def test_derived_counts():
+    config = EnvConfig(episode_seconds=2.0, decision_interval=0.05, control_interval=0.005)
+    assert (config.decision_samples, config.control_samples, config.max_steps, config.n_classes) == (50, 5, 40, 4)
+    assert np.isclose(config.decision_interval, config.decision_samples * config.time_step)
