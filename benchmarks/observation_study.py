@@ -27,7 +27,8 @@ from wheelrail_env.observation import RESIDUAL_NAMES  # noqa: E402
 def collect(split: str, envs: int, episodes: int, seed: int) -> dict[str, np.ndarray]:
     """Observations (with measured signals) and truth of ``episodes`` full episodes of ``envs`` wheelsets."""
     env = AdhesionEstimationVectorEnv(envs, split=split)
-    rows: dict[str, list] = {"observation": [], "label": [], "region": [], "on_patch": [], "peak": []}
+    rows: dict[str, list] = {"observation": [], "label": [], "region": [], "on_patch": [], "peak": [], "track": [],
+                             "speed": []}
     for episode in range(episodes):
         observation, info = env.reset(seed=seed + 10_000 * episode)
         for _ in range(env.config.max_steps):
@@ -36,6 +37,8 @@ def collect(split: str, envs: int, episodes: int, seed: int) -> dict[str, np.nda
             rows["region"].append(info["region_index"])
             rows["on_patch"].append(info["seconds_on_patch"])
             rows["peak"].append(info["peak_adhesion"])
+            rows["track"].append(info["track"])
+            rows["speed"].append(info["speed"])
             observation, _, _, _, info = env.step(np.zeros(envs, dtype=np.int64))
     return {key: np.concatenate(value) for key, value in rows.items()}
 
@@ -78,37 +81,66 @@ def report(predicted: np.ndarray, data: dict[str, np.ndarray], settled: float) -
     return out
 
 
+def breakdown(predicted: np.ndarray, data: dict[str, np.ndarray], settled: float) -> dict[str, float]:
+    """Settled accuracy by track class and by speed band."""
+    correct = predicted == data["label"]
+    keep = data["on_patch"] >= settled
+    out = {}
+    for track in sorted(set(data["track"])):
+        mask = keep & (data["track"] == track)
+        out[f"track {track}"] = float(correct[mask].mean())
+    for low, high in ((0, 20), (20, 25), (25, 30), (30, 100)):
+        mask = keep & (data["speed"] >= low) & (data["speed"] < high)
+        if mask.any():
+            out[f"speed {low}-{high} m/s"] = float(correct[mask].mean())
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", type=int, default=256)
     parser.add_argument("--episodes", type=int, default=2)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--settled", type=float, default=1.5, help="seconds on a patch before a sample counts as "
                         "settled (the residual window is 1 s)")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    train = collect("train", args.envs, args.episodes, args.seed)
-    validation = collect("train", args.envs // 2, 1, args.seed + 1_000_000)
-    heldout = collect("heldout", args.envs // 2, 1, args.seed + 2_000_000)
-    print(f"collected {len(train['label'])} training, {len(validation['label'])} validation and "
-          f"{len(heldout['label'])} held-out samples in {time.perf_counter() - start:.1f} s")
     n_residuals = len(RESIDUAL_NAMES)
-    results = {}
-    for name, columns in (("residuals", slice(0, n_residuals)), ("residuals+measured", slice(None))):
-        model = fit(train["observation"][:, columns], train["label"], 4, args.seed)
-        results[name] = {
-            "validation": report(predict(model, validation["observation"][:, columns]), validation, args.settled),
-            "heldout": report(predict(model, heldout["observation"][:, columns]), heldout, args.settled),
-        }
-    print("| observation | set | all | settled | linear | saturation | slip | over-estimates |")
-    print("|---|---|---|---|---|---|---|---|")
+    feature_sets = (("residuals", slice(0, n_residuals)), ("residuals+measured", slice(None)))
+    results: dict[str, dict[str, list]] = {name: {"validation": [], "heldout": [], "breakdown": []}
+                                           for name, _ in feature_sets}
+    for seed in args.seeds:
+        train = collect("train", args.envs, args.episodes, 1000 * seed)
+        validation = collect("train", args.envs // 2, 1, 1000 * seed + 1_000_000)
+        heldout = collect("heldout", args.envs // 2, 1, 1000 * seed + 2_000_000)
+        print(f"seed {seed}: {len(train['label'])} training, {len(validation['label'])} validation and "
+              f"{len(heldout['label'])} held-out samples ({time.perf_counter() - start:.0f} s)")
+        for name, columns in feature_sets:
+            model = fit(train["observation"][:, columns], train["label"], 4, seed)
+            predicted = predict(model, heldout["observation"][:, columns])
+            results[name]["validation"].append(
+                report(predict(model, validation["observation"][:, columns]), validation, args.settled))
+            results[name]["heldout"].append(report(predicted, heldout, args.settled))
+            results[name]["breakdown"].append(breakdown(predicted, heldout, args.settled))
+    columns = ("all", "settled", "linear", "saturation", "slip", "overestimates")
+    print(f"\nmean (min-max) over seeds {args.seeds}; per-region and over-estimate figures on settled samples")
+    print("| observation | set | " + " | ".join(columns) + " |")
+    print("|---|---|" + "---|" * len(columns))
     for name, sets in results.items():
-        for set_name, r in sets.items():
-            print(f"| {name} | {set_name} | {r['all']:.3f} | {r['settled']:.3f} | {r['linear']:.3f} | "
-                  f"{r['saturation']:.3f} | {r['slip']:.3f} | {r['overestimates']:.3f} |")
-    shares = results["residuals"]["heldout"]
-    print("held-out region shares (settled): " + ", ".join(f"{r} {shares[r + '_share']:.2f}" for r in REGIONS))
+        for set_name in ("validation", "heldout"):
+            cells = []
+            for column in columns:
+                values = [r[column] for r in sets[set_name]]
+                cells.append(f"{np.mean(values):.3f} ({min(values):.3f}-{max(values):.3f})")
+            print(f"| {name} | {set_name} | " + " | ".join(cells) + " |")
+    shares = results["residuals"]["heldout"][0]
+    print("held-out region shares (settled, first seed): " +
+          ", ".join(f"{r} {shares[r + '_share']:.2f}" for r in REGIONS))
+    for name in results:
+        keys = results[name]["breakdown"][0].keys()
+        print(f"{name}, held-out settled accuracy: " +
+              ", ".join(f"{k} {np.mean([b[k] for b in results[name]['breakdown']]):.3f}" for k in keys))
     if args.out:
         args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results},
                                        indent=2) + "\n")

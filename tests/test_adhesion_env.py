@@ -18,7 +18,7 @@ from wheelrail_env.errors import InputShapeError
 SHORT = {"episode_seconds": 2.0}
 INFO_KEYS = {"peak_adhesion", "adhesion_class", "class_name", "condition", "region", "region_index", "creepage",
              "max_creepage", "peak_creepage", "adhesion_used", "utilisation", "residuals", "seconds_on_patch",
-             "speed", "torque", "time", "design_speed"}
+             "speed", "torque", "time", "design_speed", "track", "noise_factor"}
 
 
 def rollout(env, seed, actions):

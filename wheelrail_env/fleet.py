@@ -163,6 +163,8 @@ class StepSummary:
     time: np.ndarray                 # (B,) simulated time since the episode's start (after warm-up), s
     steps: np.ndarray                # (B,) int, decisions taken in the episode
     design_speed: np.ndarray         # (B,) speed the bank's filters are designed for, m/s
+    track: np.ndarray                # (B,) object, the episode's track class (spectrum name)
+    noise_factor: np.ndarray         # (B,) the episode's factor on the sensors' noise densities, -
 
     @classmethod
     def empty(cls, batch_size: int, n_filters: int) -> "StepSummary":
@@ -172,7 +174,7 @@ class StepSummary:
                 arrays[field.name] = np.zeros((batch_size, n_filters))
             elif field.name == "measured_creepage":
                 arrays[field.name] = np.zeros((batch_size, 2))
-            elif field.name == "condition":
+            elif field.name in ("condition", "track"):
                 arrays[field.name] = np.full(batch_size, "", dtype=object)
             elif field.name in ("adhesion_class", "region", "steps"):
                 arrays[field.name] = np.zeros(batch_size, dtype=np.int64)
@@ -206,6 +208,8 @@ class StepSummary:
             "torque": self.torque.copy(),
             "time": self.time.copy(),
             "design_speed": self.design_speed.copy(),
+            "track": self.track.copy(),
+            "noise_factor": self.noise_factor.copy(),
         }
 
 
@@ -308,7 +312,7 @@ class WheelsetFleet:
         params = self.config.params
         state = np.zeros(N_STATES)
         state[V] = scenario.speed
-        state[Y] = float(scenario.track.at(0.0))
+        state[Y] = float(scenario.track.values[0])  # y_t at distance 0, the first grid point
         state[OMEGA_L] = state[OMEGA_R] = scenario.speed / params.wheel_radius
         self.plant.restart(b, state, scenario.track, scenario.patch_curves[0])
         design_speed = self._grid_speed(scenario.speed)
@@ -351,6 +355,8 @@ class WheelsetFleet:
         last.condition[b] = curve.name
         last.multiplier[b] = 1.0
         last.design_speed[b] = design_speed
+        last.track[b] = scenario.track_name
+        last.noise_factor[b] = scenario.noise_factor
 
     def _adopt(self, b: int, other: "WheelsetFleet", source: int = 0) -> None:
         """Wheelset b := wheelset ``source`` of ``other`` (same config): plant, bank, episode and summary."""

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 
 from .config import ADHESION_REFERENCE, EnvConfig
 from .creep import CreepCurve
@@ -61,6 +62,13 @@ def longest_run(config: EnvConfig, speed: float) -> float:
     return speed * seconds + 0.5 * acceleration * seconds**2
 
 
+def track_length(config: EnvConfig, speed: float) -> float:
+    """Length (m) of an episode's track: the longest run plus 10 m, raised to an even number of samples whose
+    half has only the prime factors 2, 3 and 5 (a fast FFT length: synthesis costs a third as much)."""
+    half_samples = int(np.ceil((longest_run(config, speed) + 10.0) / TRACK_SPACING / 2.0))
+    return 2 * scipy.fft.next_fast_len(half_samples, real=True) * TRACK_SPACING
+
+
 def _demand_profile(config: EnvConfig, rng: np.random.Generator) -> np.ndarray:
     """Demanded adhesion at each control period: warm-up coasting, then random phases, each approached from
     the previous level at ``demand_rate`` (a straight ramp, then held)."""
@@ -84,7 +92,7 @@ def draw_scenario(config: EnvConfig, rng: np.random.Generator) -> Scenario:
     """Draw one episode's scenario from ``rng`` (see the module docstring for what, and in which order)."""
     speed = float(rng.uniform(*config.speed_range))
     track_name = config.tracks[int(rng.integers(len(config.tracks)))]
-    length = longest_run(config, speed) + 10.0
+    length = track_length(config, speed)
     track = synthesise(alignment_spectrum(track_name), length=length, spacing=TRACK_SPACING, rng=rng, name=track_name)
     noise_factor = float(rng.uniform(*config.noise_range))
     speed_error = float(rng.uniform(-1.0, 1.0) * config.speed_reference_error)
