@@ -144,3 +144,40 @@ def test_rgb_array_render_gives_a_frame():
     assert AdhesionEstimationEnv(**SHORT).render() is None
     with pytest.raises(gym.error.Error):
         AdhesionEstimationEnv(render_mode="human")
+
+
+def test_a_held_out_curve_never_appears_in_a_training_episode():
+    """64 training episodes of 30 s, every decision's rail: none held out, and the held-out split the reverse."""
+    from wheelrail_env.vector_env import AdhesionEstimationVectorEnv
+
+    for split, allowed in (("train", EnvConfig().train_conditions), ("heldout", EnvConfig().heldout_conditions)):
+        env = AdhesionEstimationVectorEnv(64, split=split)
+        _, info = env.reset(seed=100)
+        seen = set(info["condition"])
+        for _ in range(env.config.max_steps):
+            _, _, _, _, info = env.step(np.zeros(64, dtype=np.int64))
+            seen |= set(info["condition"])
+        assert seen <= set(allowed) and len(seen) >= len(allowed) // 2
+
+
+def test_user_made_curves_drive_the_episodes():
+    from wheelrail_env.creep import ExponentialCurve
+
+    mine = ExponentialCurve.from_peak(0.12, 0.008, 0.5, 10.0, "my rail")
+    env = AdhesionEstimationEnv(train_conditions=(mine,), heldout_conditions=("C_H",), **SHORT)
+    _, info = env.reset(seed=0)
+    assert info["condition"] == "my rail" and info["peak_adhesion"] == pytest.approx(0.12)
+    assert info["adhesion_class"] == 2
+
+
+def test_no_global_random_state_is_used_or_changed():
+    import random
+
+    numpy_state, python_state = np.random.get_state(), random.getstate()
+    env = AdhesionEstimationEnv(**SHORT)
+    env.reset(seed=1)
+    for _ in range(5):
+        env.step(1)
+    assert random.getstate() == python_state
+    after = np.random.get_state()
+    assert after[0] == numpy_state[0] and np.array_equal(after[1], numpy_state[1]) and after[2:] == numpy_state[2:]

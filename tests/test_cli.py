@@ -77,7 +77,7 @@ def test_bad_argument_returns_2_with_one_error_line(arguments, tmp_path, capsys)
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("arguments", [["--help"], ["simulate", "--help"], ["conditions", "--help"]])
+@pytest.mark.parametrize("arguments", [["--help"], ["simulate", "--help"], ["conditions", "--help"], ["episode", "--help"]])
 def test_help_exits_zero(arguments, capsys):
     with pytest.raises(SystemExit) as caught:
         main(arguments)
@@ -94,3 +94,23 @@ def test_python_dash_m_runs_a_simulation(tmp_path):
     assert (tmp_path / "signals.csv").is_file()
     assert json.loads((tmp_path / "summary.json").read_text())["config"]["seconds"] == 1.0
     assert "final operating point" in result.stdout
+
+
+def test_episode_writes_its_record_and_prints_a_summary(tmp_path, capsys):
+    assert main(["episode", "--seconds", "2", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "20 decisions" in out and "rails:" in out
+    assert (tmp_path / "episode.png").read_bytes()[:8] == PNG_MAGIC
+    assert json.loads((tmp_path / "summary.json").read_text())["decisions"] == 20
+
+
+def test_bad_episode_option_returns_2_with_one_error_line(tmp_path, capsys):
+    assert main(["episode", "--seconds", "-2", "--no-plot", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "episode_seconds" in err and len(err.strip().splitlines()) == 1
+
+
+def test_unknown_environment_id_is_refused_by_argparse(tmp_path):
+    with pytest.raises(SystemExit) as caught:
+        main(["episode", "--env", "WheelRail/Nothing-v0", "--out", str(tmp_path)])
+    assert caught.value.code == 2

@@ -19,3 +19,20 @@ def test_documented_example_runs(name, index, code, tmp_path, monkeypatch):
 
 def test_there_are_examples_to_run():
     assert len(EXAMPLES) >= 2
+
+
+def test_every_environment_option_is_documented():
+    from dataclasses import fields
+
+    from wheelrail_env.config import EnvConfig
+
+    text = (ROOT / "docs" / "environments.md").read_text()
+    missing = [f.name for f in fields(EnvConfig) if f"| `{f.name}` |" not in text]
+    assert not missing, f"options missing from docs/environments.md: {missing}"
+
+
+def test_every_registered_id_is_documented():
+    from wheelrail_env.registration import ENVIRONMENTS
+
+    text = (ROOT / "docs" / "environments.md").read_text()
+    assert all(f"`{env_id}`" in text for env_id in ENVIRONMENTS)

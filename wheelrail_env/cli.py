@@ -1,4 +1,4 @@
-"""Command line of the package: ``python -m wheelrail_env {simulate,paper,conditions} ...``."""
+"""Command line of the package: ``python -m wheelrail_env {simulate,paper,episode,conditions} ...``."""
 
 from __future__ import annotations
 
@@ -8,9 +8,12 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
+
 from .creep import RAIL_CONDITIONS
 from .errors import WheelrailError
 from .paper import PaperConfig, reproduce, table1_markdown, write_outputs
+from .registration import ENVIRONMENTS
 from .simulate import SimulationConfig, config_dict, simulate
 from .track import ALIGNMENT_SPECTRUM_NAMES
 
@@ -47,6 +50,20 @@ def _parser() -> argparse.ArgumentParser:
         description="Regenerate the seed paper's Figures 6-9 and Table 1 from the nonlinear plant on a "
                     "synthesised track, seen by the four-filter bank: PNG figures, table1.json, "
                     "figures.json, table1.md and summary.json in --out."))
+
+    episode = commands.add_parser(
+        "episode", help="record one episode of an environment",
+        description="Run one episode of a registered environment under a random agent (or a constant action) "
+                    "and write episode.csv (truth, residuals, observation, action, reward per decision), "
+                    "episode.png and summary.json.")
+    episode.add_argument("--env", default="WheelRail/AdhesionEstimation-v0", choices=sorted(ENVIRONMENTS),
+                         help="environment id")
+    episode.add_argument("--seed", type=int, default=0, help="seed of the episode and of the random agent")
+    episode.add_argument("--seconds", type=float, default=30.0, help="episode length, s")
+    episode.add_argument("--split", default="train", choices=("train", "heldout"), help="rail conditions drawn")
+    episode.add_argument("--action", type=float, help="a constant action instead of the random agent")
+    episode.add_argument("--out", type=Path, default=Path("runs/episode"), help="output folder")
+    episode.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
 
     commands.add_parser("conditions", help="list the catalogue of rail conditions",
                         description="List the named rail conditions with their peak adhesion and source.")
@@ -110,6 +127,23 @@ def _simulate(args: argparse.Namespace) -> None:
           + ("" if args.no_plot else f", {args.out / 'simulation.png'}"))
 
 
+def _episode(args: argparse.Namespace) -> None:
+    from .rollout import run_episode, write_episode
+
+    policy = None
+    if args.action is not None:
+        constant = int(args.action) if args.env.endswith("Estimation-v0") else np.array([args.action], np.float32)
+        policy = lambda observation, info: constant  # noqa: E731 - a one-line constant policy
+    record = run_episode(args.env, args.seed, policy, episode_seconds=args.seconds, split=args.split)
+    written = write_episode(record, args.out, plots=not args.no_plot)
+    summary = record.summary()
+    shares = ", ".join(f"{region} {share:.0%}" for region, share in summary["region_share"].items())
+    print(f"{args.env}, seed {args.seed}: {summary['decisions']} decisions, total reward "
+          f"{summary['total_reward']:.1f}{' (terminated)' if summary['terminated'] else ''}")
+    print(f"  rails: {' -> '.join(summary['conditions_in_order'])}; regions: {shares}")
+    print(f"  wrote {', '.join(str(p) for p in written)}")
+
+
 def _conditions() -> None:
     print(f"{'name':12s} {'peak mu':>8s} {'at creepage':>12s}  description [source]")
     for name, condition in RAIL_CONDITIONS.items():
@@ -126,6 +160,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _simulate(args)
         elif args.command == "paper":
             run_paper(args)
+        elif args.command == "episode":
+            _episode(args)
         else:
             _conditions()
     except (WheelrailError, ValueError, KeyError) as error:

@@ -98,3 +98,43 @@ def plot_table1(table: dict[str, list[float]], labels: tuple[str, ...], path: Pa
     axis.legend(fontsize=8)
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def plot_episode(record, path: Path) -> None:
+    """An environment episode: residuals over time on the patches' rail, peak adhesion and the action,
+    traction and creepage with the operating region."""
+    truth = record.truth
+    time = truth["time"]
+    figure, axes = plt.subplots(3, 1, figsize=(13, 9), sharex=True, constrained_layout=True)
+    figure.suptitle(f"{record.env_id}, seed {record.seed}: total reward {record.rewards.sum():.1f}")
+    changes = [0, *np.flatnonzero(truth["condition"][1:] != truth["condition"][:-1]) + 1]
+    for axis in axes:
+        for first, last in zip(changes, [*changes[1:], len(time)]):
+            axis.axvspan(time[first], time[min(last, len(time) - 1)], alpha=0.08,
+                         color=f"C{changes.index(first) % 10}")
+    for index in range(truth["residuals"].shape[1]):
+        axes[0].plot(time, truth["residuals"][:, index], lw=1.0, label=f"filter {index + 1}")
+    axes[0].set_ylim(0.0, min(2.0, float(np.max(truth["residuals"])) * 1.05))
+    axes[0].set_ylabel("normalised RMS residual")
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    for first in changes:
+        axes[0].text(time[first], axes[0].get_ylim()[1] * 0.92, f" {truth['condition'][first]}", fontsize=8)
+
+    axes[1].step(time, truth["peak_adhesion"], where="post", color="k", label="true peak adhesion")
+    if record.actions.ndim == 1 and np.issubdtype(record.actions.dtype, np.integer):
+        axes[1].step(time, truth["adhesion_class"], where="post", color="C2", lw=0.8, label="true class")
+        axes[1].plot(time, record.actions, ".", ms=3, color="C1", label="action (class)")
+        axes[1].set_ylabel("adhesion / class index")
+    else:
+        axes[1].set_ylabel("peak adhesion")
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+
+    axes[2].plot(time, truth["utilisation"], color="C0", label="utilisation (adhesion used / peak)")
+    axes[2].plot(time, 100.0 * np.abs(truth["creepage"]), color="C3", label="|creepage| (%)")
+    slipping = truth["region"] == "slip"
+    axes[2].plot(time[slipping], np.zeros(slipping.sum()), "|", color="C3", ms=8, label="slip region")
+    axes[2].set_ylim(0.0, 3.0)
+    axes[2].set_xlabel("time (s)")
+    axes[2].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
