@@ -77,7 +77,8 @@ def test_bad_argument_returns_2_with_one_error_line(arguments, tmp_path, capsys)
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("arguments", [["--help"], ["simulate", "--help"], ["conditions", "--help"], ["episode", "--help"]])
+@pytest.mark.parametrize("arguments", [["--help"], ["simulate", "--help"], ["conditions", "--help"],
+                                       ["episode", "--help"]])
 def test_help_exits_zero(arguments, capsys):
     with pytest.raises(SystemExit) as caught:
         main(arguments)

@@ -265,6 +265,8 @@ class WheelsetFleet:
         self.n_filters = self.bank.n_filters
         self.last = StepSummary.empty(self.batch_size, self.n_filters)
         self.scenarios: list[Scenario | None] = [None] * self.batch_size
+        #: The rail (creep curve) each wheelset's :attr:`last` summary describes.
+        self.summary_curves: list[CreepCurve | None] = [None] * self.batch_size
         self._noise: list[NoiseStream | None] = [None] * self.batch_size
         ticks = int(round((config.warmup_seconds + config.episode_seconds) / config.control_interval)) + 1
         self._demand = np.zeros((self.batch_size, ticks))
@@ -322,12 +324,7 @@ class WheelsetFleet:
         periods = self.config.decision_samples // self.config.control_samples
         self._noise[b] = NoiseStream(noise_rng, 2 * self.config.decision_samples + 3 * periods)
         self._demand[b] = scenario.demand
-        if len(scenario.patch_starts) > self._patch_starts.shape[1]:
-            grown = np.full((self.batch_size, len(scenario.patch_starts)), np.inf)
-            grown[:, : self._patch_starts.shape[1]] = self._patch_starts
-            self._patch_starts = grown
-        self._patch_starts[b] = np.inf
-        self._patch_starts[b, : len(scenario.patch_starts)] = scenario.patch_starts
+        self._set_patch_starts(b, scenario.patch_starts)
         episode = self._episode
         episode["tick"][b] = 0
         episode["limit"][b] = 1.0
@@ -339,6 +336,15 @@ class WheelsetFleet:
         self._summarise_start(b, scenario, design_speed)
         self._stale_peak[b] = True
         self._speed_dependent[b] = scenario.patch_curves[0].speed_dependent
+
+    def _set_patch_starts(self, b: int, starts: np.ndarray) -> None:
+        """Row b of the (B, most patches) table of patch starts (m), padded with infinity."""
+        if len(starts) > self._patch_starts.shape[1]:
+            grown = np.full((self.batch_size, len(starts)), np.inf)
+            grown[:, : self._patch_starts.shape[1]] = self._patch_starts
+            self._patch_starts = grown
+        self._patch_starts[b] = np.inf
+        self._patch_starts[b, : len(starts)] = starts
 
     def _summarise_start(self, b: int, scenario: Scenario, design_speed: float) -> None:
         """The summary row of a wheelset that has not moved yet: no samples, nothing measured."""
@@ -353,6 +359,7 @@ class WheelsetFleet:
         last.peak_creepage[b] = peak_creepage
         last.adhesion_class[b] = adhesion_class(peak_adhesion, self.config.thresholds)
         last.condition[b] = curve.name
+        self.summary_curves[b] = curve
         last.multiplier[b] = 1.0
         last.design_speed[b] = design_speed
         last.track[b] = scenario.track_name
@@ -367,16 +374,11 @@ class WheelsetFleet:
         self.scenarios[b] = scenario
         self._noise[b] = other._noise[source]
         self._demand[b] = other._demand[source]
-        width = other._patch_starts.shape[1]
-        if width > self._patch_starts.shape[1]:
-            grown = np.full((self.batch_size, width), np.inf)
-            grown[:, : self._patch_starts.shape[1]] = self._patch_starts
-            self._patch_starts = grown
-        self._patch_starts[b] = np.inf
-        self._patch_starts[b, :width] = other._patch_starts[source]
+        self._set_patch_starts(b, other._patch_starts[source])
         for name in _EPISODE_FIELDS:
             self._episode[name][b] = other._episode[name][source]
         self.last.copy_row(b, other.last, source)
+        self.summary_curves[b] = other.summary_curves[source]
         self._stale_peak[b] = True
         self._speed_dependent[b] = other._speed_dependent[source]
 
@@ -444,6 +446,7 @@ class WheelsetFleet:
             curve = self.plant.curves[b]
             last.peak_creepage[b], last.peak_adhesion[b] = curve_peak(curve, last.speed[b])
             last.condition[b] = curve.name
+            self.summary_curves[b] = curve
         self._stale_peak[:] = False
         last.adhesion_class[:] = adhesion_class(last.peak_adhesion, c.thresholds)
         utilisation = np.abs(last.adhesion_used) / last.peak_adhesion

@@ -19,7 +19,7 @@ _DPI = 80
 def render_frame(fleet: WheelsetFleet, row: int, class_names: tuple[str, ...], estimate: int | None) -> np.ndarray:
     """An (height, width, 3) uint8 image of wheelset ``row``'s latest decision interval."""
     last = fleet.last
-    curve = fleet.plant.curves[row]
+    curve = fleet.summary_curves[row]
     figure, axes = plt.subplots(1, 3, figsize=(FRAME_SIZE[0] / _DPI, FRAME_SIZE[1] / _DPI), dpi=_DPI,
                                 constrained_layout=True)
     residuals = last.residuals[row]
