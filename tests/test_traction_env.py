@@ -25,10 +25,10 @@ def summary(**values):
 
 def test_reward_is_delivered_force_over_the_best_minus_the_slip_penalty():
     config = EnvConfig(slip_penalty=2.0, termination_penalty=10.0, slip_limit=0.2)
-    below = summary(adhesion_used=0.09, peak_adhesion=0.1, peak_creepage=0.01, creepage_magnitude=0.008,
+    below = summary(adhesion_used=0.09, peak_adhesion=0.1, peak_creepage=0.01, creepage=0.008,
                     max_creepage=0.009)
     assert traction_reward(below, config)[0] == pytest.approx(0.9)
-    beyond = summary(adhesion_used=0.08, peak_adhesion=0.1, peak_creepage=0.01, creepage_magnitude=0.03,
+    beyond = summary(adhesion_used=0.08, peak_adhesion=0.1, peak_creepage=0.01, creepage=0.03,
                      max_creepage=0.05)
     assert traction_reward(beyond, config)[0] == pytest.approx(0.8 - 2.0 * 2.0)
     event = dataclasses.replace(beyond, max_creepage=np.array([0.25]))
@@ -37,7 +37,7 @@ def test_reward_is_delivered_force_over_the_best_minus_the_slip_penalty():
 
 def test_braking_reward_counts_braking_force():
     config = EnvConfig(mode="braking")
-    braking = summary(adhesion_used=-0.05, peak_adhesion=0.1, peak_creepage=0.01, creepage_magnitude=0.004)
+    braking = summary(adhesion_used=-0.05, peak_adhesion=0.1, peak_creepage=0.01, creepage=0.004)
     assert traction_reward(braking, config)[0] == pytest.approx(0.5)
 
 

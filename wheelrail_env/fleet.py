@@ -150,7 +150,6 @@ class StepSummary:
     measured_creepage: np.ndarray    # (B, 2) left, right: r_o omega / v_reference - 1 from the sensors, -
     measured_speed: np.ndarray       # (B,) speed reference, m/s
     creepage: np.ndarray             # (B,) true longitudinal creepage, mean of both wheels over the interval, -
-    creepage_magnitude: np.ndarray   # (B,) larger of the two wheels' |mean creepage| over the interval, -
     max_creepage: np.ndarray         # (B,) largest |creepage| of either wheel at any sample, -
     adhesion_used: np.ndarray        # (B,) mean tractive force / (2 N), signed, -
     speed: np.ndarray                # (B,) true forward speed at the end, m/s
@@ -438,7 +437,6 @@ class WheelsetFleet:
         last.measured_creepage[:] = measured[:, :2]
         last.measured_speed[:] = measured[:, 2]
         last.creepage[:] = 0.5 * (means[:, 0] + means[:, 1])
-        last.creepage_magnitude[:] = np.maximum(np.abs(means[:, 0]), np.abs(means[:, 1]))
         last.max_creepage[:] = _largest_magnitude(signals, _TRUTH_CHANNELS[:2])
         last.adhesion_used[:] = means[:, 2] / (2.0 * c.params.normal_load)
         last.speed[:] = self.plant.state[:, V]
@@ -450,7 +448,9 @@ class WheelsetFleet:
         self._stale_peak[:] = False
         last.adhesion_class[:] = adhesion_class(last.peak_adhesion, c.thresholds)
         utilisation = np.abs(last.adhesion_used) / last.peak_adhesion
-        last.region[:] = np.where(last.creepage_magnitude > last.peak_creepage, 2,
+        # regions judge the traction creepage (both wheels' mean): the two wheels' opposite creepages of yaw and
+        # lateral motion cancel in it, and no torque can change them
+        last.region[:] = np.where(np.abs(last.creepage) > last.peak_creepage, 2,
                                   np.where(utilisation >= SATURATION_UTILISATION, 1, 0))
         self._episode["patch_seconds"] += intervals * c.decision_interval
         last.seconds_on_patch[:] = self._episode["patch_seconds"]

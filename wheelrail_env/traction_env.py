@@ -39,10 +39,11 @@ def slip_event(summary: StepSummary, config: EnvConfig) -> np.ndarray:
 
 def traction_reward(summary: StepSummary, config: EnvConfig) -> np.ndarray:
     """(B,) reward of the latest interval: delivered force / (2 N mu_peak) in the demanded direction, minus
-    slip_penalty (|creepage| / peak creepage - 1)+, minus termination_penalty on a slip event."""
+    slip_penalty (|creepage| / peak creepage - 1)+ with the traction creepage (both wheels' mean over the
+    interval), minus termination_penalty on a slip event."""
     direction = 1.0 if config.mode == "traction" else -1.0
     delivered = direction * summary.adhesion_used / summary.peak_adhesion
-    beyond = np.maximum(summary.creepage_magnitude / summary.peak_creepage - 1.0, 0.0)
+    beyond = np.maximum(np.abs(summary.creepage) / summary.peak_creepage - 1.0, 0.0)
     return delivered - config.slip_penalty * beyond - config.termination_penalty * slip_event(summary, config)
 
 
