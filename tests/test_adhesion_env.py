@@ -181,3 +181,12 @@ def test_no_global_random_state_is_used_or_changed():
     assert random.getstate() == python_state
     after = np.random.get_state()
     assert after[0] == numpy_state[0] and np.array_equal(after[1], numpy_state[1]) and after[2:] == numpy_state[2:]
+
+
+def test_default_class_names_are_the_papers():
+    from wheelrail_env.config import ADHESION_CLASS_NAMES
+
+    _, info = AdhesionEstimationEnv(**SHORT).reset(seed=0)
+    assert info["class_name"] == ADHESION_CLASS_NAMES[info["adhesion_class"]]
+    custom = AdhesionEstimationEnv(thresholds=(0.1, 0.3), **SHORT)
+    assert custom.class_names == ("0-0.1", "0.1-0.3", "0.3-inf") and custom.action_space.n == 3

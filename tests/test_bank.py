@@ -313,14 +313,14 @@ def test_any_corruption_is_flagged_exactly_and_never_reaches_the_residuals(bad):
 def test_reset_of_one_wheelset_leaves_the_others_running(record):
     z = np.stack([record, record[::-1]], axis=1)
     bank = FilterBank(FILTERS, batch_size=2)
-    bank.run(z[:1000])
+    bank.run(z[:1234])  # not a whole window, so the ring position matters
     bank.reset(which=1)
-    out = bank.run(z[1000:]).residuals
+    out = bank.run(z[1234:]).residuals
     alone = FilterBank(FILTERS)
-    alone.run(z[:1000, 0])
+    alone.run(z[:1234, 0])
     fresh = FilterBank(FILTERS)
-    np.testing.assert_array_equal(out[:, 0], alone.run(z[1000:, 0]).residuals[:, 0])
-    np.testing.assert_array_equal(out[:, 1], fresh.run(z[1000:, 1]).residuals[:, 0])
+    np.testing.assert_array_equal(out[:, 0], alone.run(z[1234:, 0]).residuals[:, 0])
+    np.testing.assert_array_equal(out[:, 1], fresh.run(z[1234:, 1]).residuals[:, 0])
 
 
 def test_set_filters_changes_one_wheelset_and_keeps_its_estimates(record):
@@ -359,3 +359,9 @@ def test_bad_wheelset_edits_are_refused(call):
 def test_set_filters_is_refused_in_the_time_varying_form():
     with pytest.raises(ParameterError, match="steady"):
         FilterBank(FILTERS, time_varying=True).set_filters(0, FILTERS)
+
+
+@pytest.mark.parametrize("options", [{"window": 0.5}, {"band_limit": None}])
+def test_transplant_from_an_incompatible_bank_is_refused(options):
+    with pytest.raises(ParameterError, match="same filter count"):
+        FilterBank(FILTERS).transplant(0, FilterBank(FILTERS, **options))

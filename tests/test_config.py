@@ -59,10 +59,26 @@ def test_unknown_option_is_named():
     ("split", "test"), ("action_type", "multi"), ("thresholds", (0.2, 0.1)), ("slip_cut", 1.5),
     ("band_limit", 900.0), ("speed_reference_error", float("nan")), ("train_conditions", ("C_A", "snow")),
     ("min_speed", 40.0), ("filter3", "C_Z"), ("time_step", 0.02), ("params", "default"),
+    ("episode_seconds", 0.05), ("warmup_seconds", -1.0), ("tracks", ()), ("min_speed", 15.0), ("min_speed", 1.0),
+    ("slip_limit", 0.0), ("speed_reference_error", 0.1), ("slip_cut", 1.0), ("window", 1e-4),
 ])
 def test_invalid_option_is_refused_by_name(option, value):
     with pytest.raises(ConfigError, match=option):
         make_config(**{option: value})
+
+
+def test_rule_messages_say_what_is_wrong():
+    with pytest.raises(ConfigError, match="whole number of time steps"):
+        make_config(decision_interval=0.0105, control_interval=0.0105)
+    with pytest.raises(ConfigError, match="valid options"):
+        make_config(episode_length=3.0)
+    with pytest.raises(ConfigError, match="must be a sequence"):
+        make_config(tracks="fra4")
+
+
+def test_class_boundaries_tolerate_rounding_below_a_threshold():
+    assert adhesion_class(np.nextafter(0.10, 0.0)) == 2 and adhesion_class(0.10 - 1e-6) == 1
+    assert adhesion_class(np.nextafter(0.25, 0.0)) == 3 and adhesion_class(0.0) == 0
 
 
 def test_a_curve_in_both_sets_is_refused_even_renamed():

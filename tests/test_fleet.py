@@ -144,3 +144,87 @@ def test_truth_uses_the_speed_dependent_peak_of_polachs_curves():
     expected = creep_curve("polach-dry").peak_adhesion(16.0)
     assert fleet.last.peak_adhesion[0] == pytest.approx(expected, rel=2e-3)
     assert fleet.last.peak_adhesion[0] != pytest.approx(creep_curve("polach-dry").peak_adhesion(30.0), rel=2e-3)
+
+
+def test_without_noise_the_run_is_deterministic_and_the_noise_factor_scales_it():
+    quiet = scripted(CONFIG, curves=("C_B",), starts=(0.0,), demand=0.1)
+    quiet = dataclasses.replace(quiet, noise_factor=0.0, speed_reference_error=0.0)
+    loud = dataclasses.replace(quiet, noise_factor=2.0)
+    results = []
+    for scenario, seed in ((quiet, 1), (quiet, 2), (loud, 1)):
+        fleet = WheelsetFleet(CONFIG, 1)
+        fleet.start(0, np.random.default_rng(seed), scenario)
+        for _ in range(5):
+            fleet.advance()
+        results.append(snapshot(fleet.last))
+    for name in ("residuals", "measured_creepage", "measured_speed"):
+        np.testing.assert_array_equal(results[0][name], results[1][name], err_msg=name)  # no noise: seed is moot
+        assert not np.array_equal(results[0][name], results[2][name]), name
+    np.testing.assert_allclose(results[0]["measured_speed"], results[0]["speed"], rtol=1e-3)
+
+
+def test_start_designs_the_bank_for_the_episodes_track_and_speed():
+    from wheelrail_env.fleet import bank_designs
+
+    fleet = WheelsetFleet(CONFIG, 2)
+    for b, (track, speed) in enumerate((("fra5", 27.3), ("fra3", 16.6))):
+        scenario = dataclasses.replace(scripted(CONFIG, speed=speed, demand=0.0), track_name=track)
+        fleet.start(b, np.random.default_rng(b), scenario)
+        assert fleet.bank.filters[b] == bank_designs(CONFIG.params, CONFIG.sensors, track, round(speed),
+                                                     CONFIG.filter3, CONFIG.time_step)
+
+
+def test_the_bank_is_not_redesigned_within_its_cell():
+    scenario = scripted(CONFIG, curves=("C_A",), starts=(0.0,), speed=20.0, demand=0.3)
+    fleet = WheelsetFleet(CONFIG, 1)
+    fleet.start(0, np.random.default_rng(0), scenario)
+    design, measured = fleet.last.design_speed[0], fleet.last.measured_speed[0]
+    changes = 0
+    for _ in range(30):  # a summary reports the bank that filtered its interval: a redesign shows one later
+        fleet.advance()
+        changed = fleet.last.design_speed[0] != design
+        assert changed == (abs(measured - design) > 0.75 * CONFIG.design_speed_step)
+        design, measured = fleet.last.design_speed[0], fleet.last.measured_speed[0]
+        changes += changed
+    assert changes >= 1
+
+
+def test_a_patch_reached_during_the_warm_up_rules_the_first_interval():
+    scenario = scripted(CONFIG, curves=("C_A", "oil"), starts=(0.0, 10.0), speed=20.0, demand=0.0)
+    fleet = WheelsetFleet(CONFIG, 1)
+    fleet.start(0, np.random.default_rng(0), scenario)
+    assert fleet.last.condition[0] == "C_A"  # the warm-up ran (mostly) on C_A
+    fleet.advance()
+    assert fleet.last.condition[0] == "oil" and fleet.last.peak_adhesion[0] == pytest.approx(0.07)
+
+
+def test_the_warm_up_runs_its_whole_length_and_intervals_count_time():
+    scenario = scripted(CONFIG, curves=("C_A",), starts=(0.0,), speed=20.0, demand=0.0)
+    fleet = WheelsetFleet(CONFIG, 1)
+    fleet.start(0, np.random.default_rng(0), scenario)
+    assert fleet.plant.state[0, 0] == pytest.approx(20.0 * CONFIG.warmup_seconds, rel=1e-6)
+    assert fleet.advance(intervals=3).time[0] == pytest.approx(0.3) and fleet.last.steps[0] == 3
+
+
+def test_without_warm_up_the_first_summary_is_the_rolling_start():
+    config = dataclasses.replace(CONFIG, warmup_seconds=0.0)
+    scenario = scripted(config, curves=("C_A",), starts=(0.0,), speed=20.0, speed_error=0.003, demand=0.05)
+    fleet = WheelsetFleet(config, 1)
+    fleet.start(0, np.random.default_rng(0), scenario)
+    assert fleet.last.measured_speed[0] == pytest.approx(20.0 * 1.003)
+    fleet.advance()
+    full = 2 * config.params.normal_load * config.params.wheel_radius * scenario.demand[:10].mean()
+    assert fleet.last.torque[0] == pytest.approx(full)  # the protection starts at the full demand
+
+
+def test_braking_past_the_peak_is_the_slip_region_and_the_multiplier_stays_at_most_one():
+    config = dataclasses.replace(CONFIG, mode="braking")
+    fleet = WheelsetFleet(config, 1)
+    fleet.start(0, np.random.default_rng(0), scripted(config, curves=("C_C",), starts=(0.0,), demand=-0.3))
+    regions, multipliers = [], []
+    for _ in range(20):
+        fleet.advance()
+        regions.append(fleet.last.region[0])
+        multipliers.append(fleet.last.multiplier[0])
+    assert 2 in regions and fleet.last.adhesion_used[0] < 0.0
+    assert max(multipliers) <= 1.0 and min(multipliers) < 1.0

@@ -2,6 +2,7 @@
 observation the fleet gives lies inside them."""
 
 import numpy as np
+import pytest
 
 from wheelrail_env.config import EnvConfig
 from wheelrail_env.fleet import WheelsetFleet
@@ -59,3 +60,27 @@ def test_measured_features_are_the_drive_signals_in_their_units():
                                rtol=1e-6)
     np.testing.assert_allclose(observation[5:7], 100 * fleet.last.measured_creepage[0], rtol=1e-5)
     np.testing.assert_allclose(observation[7], fleet.last.measured_speed[0] / 100.0, rtol=1e-6)
+
+
+def test_bounds_are_the_documented_table():
+    low, high = observation_bounds(EnvConfig(), drive=True)
+    np.testing.assert_array_equal(low, [0, 0, 0, 0, -1, -100, -100, 0, -1, 0])
+    np.testing.assert_array_equal(high, [10, 10, 10, 10, 1, 100, 100, 1, 1, 1])
+
+
+def test_torque_and_demand_features_carry_their_sign_and_scale():
+    import dataclasses
+
+    from wheelrail_env.creep import creep_curve
+    from wheelrail_env.scenario import draw_scenario
+
+    config = EnvConfig(mode="braking", warmup_seconds=0.0)
+    scenario = dataclasses.replace(draw_scenario(config, np.random.default_rng(0)), patch_curves=(creep_curve("C_A"),),
+                                   patch_starts=np.array([0.0]))
+    scenario = dataclasses.replace(scenario, demand=np.full_like(scenario.demand, -0.05))
+    fleet = WheelsetFleet(config, 1)
+    fleet.start(0, np.random.default_rng(0), scenario)
+    fleet.advance()
+    observation = build_observations(fleet.last, config, observation_bounds(config, drive=True), drive=True)[0]
+    assert observation[4] == pytest.approx(-0.1, rel=1e-6)  # -0.05 of adhesion over the 0.5 reference
+    assert observation[8] == pytest.approx(-0.1, rel=1e-6)

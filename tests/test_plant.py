@@ -398,3 +398,16 @@ def test_bad_restart_is_refused(which, state):
         state[V] = np.nan if kind == "nan" else 0.5
     with pytest.raises((ParameterError, InputShapeError, SpeedRangeError)):
         plant.restart(which, state)
+
+
+def test_restart_onto_a_longer_or_non_periodic_track_follows_that_track():
+    short = synthesise(fra_alignment(4), length=60.0, seed=1)
+    plant = WheelsetPlant(PARAMS, "C_A", [short, short])
+    for track in (synthesise(fra_alignment(5), length=300.0, seed=4),
+                  TrackProfile(values=np.linspace(0.0, 0.01, 501), spacing=0.1, periodic=False, name="ramp")):
+        start = steady_traction_state(PARAMS, "C_A", 0.0)
+        start[Y] = float(track.values[0])
+        plant.restart(1, start, track)
+        alone = WheelsetPlant(PARAMS, "C_A", track)
+        alone.reset(start)
+        np.testing.assert_array_equal(plant.step(0.0, 5000).signals[:, 1], alone.step(0.0, 5000).signals[:, 0])

@@ -86,3 +86,9 @@ def test_stable_baselines3_vector_wrappers_run_the_environment(vec_env_cls):
         assert observations.shape == (2, 8) and "peak_adhesion" in infos[0]
     finally:
         vector.close()
+
+
+def test_variant_ids_fix_their_options():
+    assert gym.make("WheelRail/BrakingControl-v0").unwrapped.config.mode == "braking"
+    assert gym.make("WheelRail/AdhesionRegression-v0").unwrapped.config.action_type == "continuous"
+    assert gym.make("WheelRail/TractionControl-v0").unwrapped.config.mode == "traction"

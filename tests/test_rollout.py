@@ -33,3 +33,8 @@ def test_csv_and_summary(tmp_path):
     summary = record.summary()
     assert summary["decisions"] == len(rows)
     assert abs(sum(summary["region_share"].values()) - 1.0) < 1e-12
+
+
+def test_truth_is_the_info_that_came_with_each_observation():
+    record = run_episode("WheelRail/AdhesionEstimation-v0", seed=0, episode_seconds=1.0)
+    np.testing.assert_allclose(record.truth["time"], 0.1 * np.arange(10), atol=1e-9)

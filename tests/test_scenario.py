@@ -84,3 +84,26 @@ def test_synthesised_track_follows_its_spectrum(track):
     omega, measured = spatial_psd(s.track, segment_length=s.track.length, window="boxcar")
     band = (omega > 2 * np.pi / 200.0) & (omega < 2 * np.pi / 1.0)
     np.testing.assert_allclose(measured[band], alignment_spectrum(track).psd(omega[band]), rtol=1e-6)
+
+
+def test_speed_error_takes_both_signs_and_first_patches_vary():
+    scenarios = [draw_scenario(CONFIG, np.random.default_rng(seed)) for seed in range(40)]
+    errors = np.array([s.speed_reference_error for s in scenarios])
+    assert errors.min() < 0.0 < errors.max()
+    assert len({s.patch_curves[0].name for s in scenarios}) >= 5
+
+
+def test_demand_ramps_at_the_slew_limit_from_the_first_tick():
+    config = EnvConfig(demand_mix=(0.0, 0.0, 1.0), high_demand=(0.3, 0.3), demand_phase_seconds=(60.0, 60.0))
+    demand = draw_scenario(config, np.random.default_rng(0)).demand
+    warmup = int(round(config.warmup_seconds / config.control_interval))
+    step = config.demand_rate * config.control_interval
+    assert demand[warmup] == pytest.approx(step)
+    reached = warmup + int(np.ceil(0.3 / step - 1e-9)) - 1
+    assert demand[reached] == pytest.approx(0.3) and demand[reached - 1] < 0.3
+
+
+def test_longest_run_allows_the_largest_acceleration():
+    seconds = CONFIG.warmup_seconds + CONFIG.episode_seconds
+    acceleration = 2 * CONFIG.params.normal_load * ADHESION_REFERENCE / CONFIG.params.vehicle_mass
+    assert longest_run(CONFIG, 20.0) == pytest.approx(20.0 * seconds + 0.5 * acceleration * seconds**2)

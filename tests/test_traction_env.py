@@ -114,3 +114,23 @@ def test_frame():
     env = TractionControlEnv(render_mode="rgb_array", episode_seconds=2.0)
     env.reset(seed=0)
     assert env.render().shape[2] == 3
+
+
+def test_braking_slide_past_the_peak_is_penalised():
+    config = EnvConfig(mode="braking", slip_penalty=1.0)
+    sliding = summary(adhesion_used=-0.08, peak_adhesion=0.1, peak_creepage=0.01, creepage=-0.03)
+    assert traction_reward(sliding, config)[0] == pytest.approx(0.8 - 2.0)
+
+
+def test_a_slip_event_on_the_last_decision_terminates_and_does_not_truncate():
+    env = TractionControlEnv(**OVER_DEMAND)
+    env.reset(seed=0)
+    for step in range(1, 60):  # noqa: B007 - the step of the event is used below
+        _, _, terminated, _, _ = env.step(np.array([1.0]))
+        if terminated:
+            break
+    limited = TractionControlEnv(**{**OVER_DEMAND, "episode_seconds": step * 0.1})
+    limited.reset(seed=0)
+    for _ in range(step):
+        _, _, terminated, truncated, _ = limited.step(np.array([1.0]))
+    assert terminated and not truncated

@@ -93,3 +93,11 @@ def test_seed_list_and_bad_seed_list():
     np.testing.assert_array_equal(first[1], single.reset(seed=9)[0])
     with pytest.raises(InputShapeError):
         env.reset(seed=[1, 2, 3])
+
+
+def test_native_traction_vector_matches_single_envs_through_slip_terminations():
+    options = {"train_conditions": ("C_B", "leaves"), "demand_mix": (0.0, 0.0, 1.0), "high_demand": (0.3, 0.3),
+               "demand_rate": 10.0, "episode_seconds": 3.0}
+    ended = assert_same_as_single_envs(TractionControlVectorEnv(3, **options),
+                                       [TractionControlEnv(**options) for _ in range(3)], 30, seed=7)
+    assert ended >= 6
