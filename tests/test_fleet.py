@@ -228,3 +228,18 @@ def test_braking_past_the_peak_is_the_slip_region_and_the_multiplier_stays_at_mo
         multipliers.append(fleet.last.multiplier[0])
     assert 2 in regions and fleet.last.adhesion_used[0] < 0.0
     assert max(multipliers) <= 1.0 and min(multipliers) < 1.0
+
+
+def test_regions_are_the_documented_rule_at_every_decision():
+    fleet = WheelsetFleet(CONFIG, 8)
+    for b in range(8):
+        fleet.start(b, np.random.default_rng(40 + b))
+    seen, near_threshold = set(), 0
+    for _ in range(60):
+        s = fleet.advance()
+        utilisation = np.abs(s.adhesion_used) / s.peak_adhesion
+        expected = np.where(np.abs(s.creepage) > s.peak_creepage, 2, np.where(utilisation >= 0.5, 1, 0))
+        np.testing.assert_array_equal(s.region, expected)
+        seen |= set(s.region.tolist())
+        near_threshold += int(np.sum((utilisation >= 0.5) & (utilisation < 0.6) & (s.region == 1)))
+    assert seen == {0, 1, 2} and near_threshold > 0
