@@ -85,6 +85,23 @@ def truncated_now(fleet: WheelsetFleet) -> np.ndarray:
     return (fleet.last.time >= config.episode_seconds - 1e-9) | (fleet.last.speed < config.min_speed)
 
 
+def check_render_mode(render_mode: str | None, modes: list[str]) -> str | None:
+    """``render_mode`` if it is None or one of ``modes``; gymnasium's Error otherwise."""
+    if render_mode is not None and render_mode not in modes:
+        raise gym.error.Error(f"render_mode must be one of {modes} or None, got {render_mode!r}")
+    return render_mode
+
+
+def rgb_frame(render_mode: str | None, fleet: WheelsetFleet, names: tuple[str, ...], estimate: int | None
+              ) -> np.ndarray | None:
+    """The frame of a single environment's fleet (render.py) in "rgb_array" mode, else None."""
+    if render_mode != "rgb_array":
+        return None
+    from .render import render_frame  # matplotlib only when frames are wanted
+
+    return render_frame(fleet, 0, names, estimate)
+
+
 class AdhesionEstimationEnv(gym.Env):
     """Estimate the adhesion class of the rail under a randomised wheelset (see the module docstring)."""
 
@@ -92,10 +109,7 @@ class AdhesionEstimationEnv(gym.Env):
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, **options: Any) -> None:
         self.config = make_config(config, **options)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise gym.error.Error(f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                                  f"got {render_mode!r}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.observation_space = observation_space(self.config)
         self._bounds = observation_bounds(self.config)
         if self.config.action_type == "discrete":
@@ -143,8 +157,4 @@ class AdhesionEstimationEnv(gym.Env):
         return observation, dict(self._info)
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        from .render import render_frame  # matplotlib only when frames are wanted
-
-        return render_frame(self._fleet, 0, self.class_names, self._estimate)
+        return rgb_frame(self.render_mode, self._fleet, self.class_names, self._estimate)

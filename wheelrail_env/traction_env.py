@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .adhesion_env import class_names, truncated_now
+from .adhesion_env import check_render_mode, class_names, rgb_frame, truncated_now
 from .config import EnvConfig, make_config
 from .errors import InputShapeError
 from .fleet import StepSummary, WheelsetFleet, single_info
@@ -54,10 +54,7 @@ class TractionControlEnv(gym.Env):
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, **options: Any) -> None:
         self.config = make_config(config, **options)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise gym.error.Error(f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                                  f"got {render_mode!r}")
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.observation_space = observation_space(self.config, drive=True)
         self._bounds = observation_bounds(self.config, drive=True)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -88,8 +85,4 @@ class TractionControlEnv(gym.Env):
         return observation, single_info(self._fleet.last.info(self.class_names))
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        from .render import render_frame  # matplotlib only when frames are wanted
-
-        return render_frame(self._fleet, 0, self.class_names, None)
+        return rgb_frame(self.render_mode, self._fleet, self.class_names, None)
