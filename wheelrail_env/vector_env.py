@@ -120,15 +120,15 @@ class WheelRailVectorEnv(VectorEnv):
             rewards = traction_reward(summary, self.config)
             terminated = slip_event(summary, self.config)
         truncated = truncated_now(self._fleet) & ~terminated
-        restarting = np.flatnonzero(self._autoreset)
-        for i in restarting:
+        restarted = self._autoreset.copy()  # these rows ended last step: they begin anew, and answered nothing
+        for i in np.flatnonzero(restarted):
             self._fleet.start(int(i), self._rngs[i])
-        rewards = np.where(self._autoreset, 0.0, rewards)
-        terminated = terminated & ~self._autoreset
-        truncated = truncated & ~self._autoreset
+        rewards = np.where(restarted, 0.0, rewards)
+        terminated = terminated & ~restarted
+        truncated = truncated & ~restarted
         self._autoreset = terminated | truncated
         observations, infos = self._observe()
-        answered = ~np.isin(np.arange(self.num_envs), restarting)  # restarted rows answered no observation
+        answered = ~restarted
         for key, value in extra.items():
             infos[key] = value
             infos[f"_{key}"] = answered
