@@ -26,7 +26,7 @@ from gymnasium import spaces
 from .config import ADHESION_CLASS_NAMES, EnvConfig, adhesion_class, make_config
 from .errors import InputShapeError
 from .fleet import WheelsetFleet, single_info
-from .observation import build_observations, observation_bounds, observation_space
+from .observation import build_observations, observation_names, observation_space
 
 #: Largest estimate of the continuous action, peak adhesion (-): the catalogue's curves peak at 0.03-0.41.
 ESTIMATE_RANGE = 0.5
@@ -111,7 +111,8 @@ class AdhesionEstimationEnv(gym.Env):
         self.config = make_config(config, **options)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.observation_space = observation_space(self.config)
-        self._bounds = observation_bounds(self.config)
+        self.feature_names = observation_names(self.config)
+        self._bounds = (self.observation_space.low, self.observation_space.high)
         if self.config.action_type == "discrete":
             self.action_space = spaces.Discrete(self.config.n_classes)
         else:

@@ -79,10 +79,7 @@ def run_episode(env_id: str, seed: int = 0, policy: Callable[[np.ndarray, dict],
         observation, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
     truth = {key: np.array([i[key] for i in infos]) for key in (*TRUTH_KEYS, "residuals")}
-    from .observation import observation_names  # here to keep the import graph of the module light
-
-    unwrapped = env.unwrapped
-    names = observation_names(unwrapped.config, drive=env_id.endswith(("TractionControl-v0", "BrakingControl-v0")))
+    names = tuple(env.unwrapped.feature_names)
     env.close()
     return EpisodeRecord(env_id, seed, names, np.array(observations), np.array(actions), np.array(rewards), truth,
                          bool(terminated))

@@ -24,7 +24,7 @@ from .adhesion_env import check_render_mode, class_names, rgb_frame, truncated_n
 from .config import EnvConfig, make_config
 from .errors import InputShapeError
 from .fleet import StepSummary, WheelsetFleet, single_info
-from .observation import build_observations, observation_bounds, observation_space
+from .observation import build_observations, observation_names, observation_space
 
 
 def multiplier_from_action(action: np.ndarray) -> np.ndarray:
@@ -56,7 +56,8 @@ class TractionControlEnv(gym.Env):
         self.config = make_config(config, **options)
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
         self.observation_space = observation_space(self.config, drive=True)
-        self._bounds = observation_bounds(self.config, drive=True)
+        self.feature_names = observation_names(self.config, drive=True)
+        self._bounds = (self.observation_space.low, self.observation_space.high)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.class_names = class_names(self.config)
         self._fleet = WheelsetFleet(self.config, 1)

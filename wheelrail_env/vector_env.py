@@ -33,7 +33,7 @@ from .adhesion_env import (
 from .config import EnvConfig, adhesion_class, make_config
 from .errors import InputShapeError
 from .fleet import WheelsetFleet
-from .observation import build_observations, observation_bounds, observation_space
+from .observation import build_observations, observation_names, observation_space
 from .traction_env import multiplier_from_action, slip_event, traction_reward
 
 TASKS = ("adhesion", "traction")
@@ -59,7 +59,8 @@ class WheelRailVectorEnv(VectorEnv):
         drive = task == "traction"
         self._drive = drive
         self.single_observation_space = observation_space(self.config, drive=drive)
-        self._bounds = observation_bounds(self.config, drive=drive)
+        self.feature_names = observation_names(self.config, drive=drive)
+        self._bounds = (self.single_observation_space.low, self.single_observation_space.high)
         if task == "adhesion" and self.config.action_type == "discrete":
             self.single_action_space = spaces.Discrete(self.config.n_classes)
         else:
