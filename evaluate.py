@@ -1,13 +1,22 @@
-"""Evaluate wheelrail on its rail conditions.
+"""Evaluate wheelrail's agents on held-out rail conditions that no agent saw in training.
 
-Until the decision layer lands (agents and held-out evaluation, issue #5), this is the simulation report:
-for each rail condition it runs the nonlinear wheelset on a synthesised track under a traction ramp to a
-fraction of the condition's peak adhesion, and reports where the wheelset operates on its creep curve and
-how strongly the lateral dynamics respond, the raw material that the multiple-model filters will read.
-Writes ``report.json``, ``report.csv`` and ``creep_curves.png`` in ``--out``.
+With no arguments it loads every agent shipped in models/ (small models that `python train.py --agent all
+--out models` reproduces) and builds the three WSP baselines, then:
 
-``python evaluate.py --paper`` instead regenerates the seed paper's Figures 6-9 and Table 1 through the
-four-filter bank (the same as ``python -m wheelrail_env paper``; see docs/filters.md).
+* adhesion estimation: records --episodes held-out AdhesionEstimation episodes (30 s each, curves C_E-C_H by
+  default, or those of --curves) and runs every estimation agent on the same observations: accuracy,
+  macro-F1, confusion matrix, unsafe over-estimates, detection latency after a change of rail, peak MAE;
+* traction control: drives --episodes held-out TractionControl episodes with every traction agent, the same
+  seeds for all: adhesion utilisation, time beyond the peak creepage, slip events, distance and energy.
+
+Prints the tables and writes results.json, estimation.csv, traction.csv, confusion.png, timeline.png and
+traction.png in --out. --curves FILE.json takes a list of curves, each tabulated
+{"name": ..., "creep": [...], "adhesion": [...]} or parametric {"name": ..., "model": "polach" |
+"exponential" | "exponential-peak", "params": {...}} (wheelrail_env/curve_file.py); a curve's true class
+follows from its peak adhesion.
+
+`python evaluate.py --paper` instead regenerates the seed paper's Figures 6-9 and Table 1 (the same as
+`python -m wheelrail_env paper`; see docs/filters.md).
 """
 
 from __future__ import annotations
@@ -16,34 +25,52 @@ import argparse
 import csv
 import json
 import sys
+import time
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
-from wheelrail_env import PAPER_CURVES, RAIL_CONDITIONS, SimulationConfig, WheelrailError, simulate
-from wheelrail_env.cli import add_paper_arguments, run_paper
+from agents import AGENTS, Agent, load_agent
+from agents.data import record_episodes
+from agents.evaluation import estimation_metrics, run_estimator, run_traction, traction_metrics
+from agents.training import build_baseline, jsonable, single_thread
+from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
+from wheelrail_env.adhesion_env import class_names
+from wheelrail_env.config import adhesion_class, make_config
+from wheelrail_env.curve_file import curve_to_json, load_curves
+from wheelrail_env.errors import WheelrailError
+from wheelrail_env.fleet import curve_peak
+
+ROOT = Path(__file__).resolve().parent
+#: Where the shipped models live; `python train.py --agent all --out models` rebuilds them.
+MODELS = ROOT / "models"
+BASELINES = (FullTorque.kind, ReactiveWSP.kind, OracleWSP.kind)
+#: Speed (m/s) at which speed-dependent curves' peaks are reported in the curve table.
+REPORT_SPEED = 20.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
-                                     epilog="Runs in about ten seconds with the defaults.")
-    parser.add_argument("--conditions", nargs="+", default=list(PAPER_CURVES),
-                        help="rail conditions to simulate (default: the paper's eight curves); 'all' for the "
-                             "whole catalogue")
-    parser.add_argument("--traction", type=float, default=0.9, help="torque as a fraction of the peak (0..2)")
-    parser.add_argument("--seconds", type=float, default=10.0, help="simulated time per condition, s")
-    parser.add_argument("--speed", type=float, default=20.0, help="initial forward speed, m/s")
-    parser.add_argument("--track", default="fra4", help="alignment spectrum (fra1..fra6, erri-low, erri-high)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of tracks and sensor noise")
-    parser.add_argument("--out", type=Path, default=Path("runs/report"), help="output folder")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 1)[1],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", type=Path, nargs="+", help="agent run folders (default: every folder in models/)")
+    parser.add_argument("--models", type=Path, default=MODELS, help="folder of shipped agents (default models/)")
+    parser.add_argument("--episodes", type=int, default=256, help="held-out episodes per task (default 256)")
+    parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per episode (default 30)")
+    parser.add_argument("--seed", type=int, default=2_000_000, help="seed of the held-out episodes")
+    parser.add_argument("--curves", type=Path, help="JSON file of held-out curves (default: C_E, C_F, C_G, C_H)")
+    parser.add_argument("--no-baselines", action="store_true", help="leave out the three WSP baselines")
+    parser.add_argument("--workers", type=int, default=1, help="processes recording the estimation episodes")
+    parser.add_argument("--out", type=Path, default=Path("runs/evaluate"), help="output folder")
     parser.add_argument("--paper", action="store_true",
                         help="regenerate the paper's Figs. 6-9 and Table 1 instead; then the options are those of "
-                             "'python -m wheelrail_env paper --help' (--out, --seed, --seconds, --repeats, "
-                             "--filter3, --track, --band-limit, --no-plot)")
+                             "'python -m wheelrail_env paper --help'")
     return parser
 
 
 def _paper(argv: list[str]) -> int:
+    from wheelrail_env.cli import add_paper_arguments, run_paper
+
     parser = argparse.ArgumentParser(prog="evaluate.py --paper",
                                      description="Regenerate the seed paper's Figures 6-9 and Table 1.")
     parser.add_argument("--paper", action="store_true", help="(this mode)")
@@ -57,29 +84,106 @@ def _paper(argv: list[str]) -> int:
     return 0
 
 
-def _plot(records, path: Path) -> None:
-    import matplotlib
+def load_agents(runs: list[Path] | None, models: Path, baselines: bool) -> dict[str, Agent]:
+    """Agents by display name: the given run folders, else every saved agent in ``models``, plus baselines."""
+    folders = runs if runs else sorted(p for p in models.glob("*") if (p / "agent.json").exists())
+    agents: dict[str, Agent] = {}
+    for folder in folders:
+        agent = load_agent(folder)
+        name = agent.kind if agent.kind not in agents else f"{agent.kind} ({folder.name})"
+        agents[name] = agent
+    if baselines:
+        for kind in BASELINES:
+            if kind not in agents:
+                agents[kind] = build_baseline(kind)
+    order = list(AGENTS)  # the registry's order: the paper's rule first, the baselines last
+    return dict(sorted(agents.items(), key=lambda item: order.index(item[1].kind)))
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
 
-    figure, axis = plt.subplots(figsize=(9, 6), constrained_layout=True)
-    for index, record in enumerate(records):
-        color = f"C{index % 10}"
-        peak_creepage, _ = record.curve.peak(record.config.speed)
-        grid = np.linspace(0.0, 0.04, 400)
-        axis.plot(grid, record.curve.adhesion(grid, record.config.speed), color=color, label=record.curve.name)
-        creepage = 0.5 * (record.signal("creepage_left") + record.signal("creepage_right"))
-        used = record.signal("tractive_force") / (2 * record.params.normal_load)
-        axis.scatter(creepage[::50], used[::50], s=1, color=color, alpha=0.4)
-        axis.plot(peak_creepage, record.curve.peak_adhesion(record.config.speed), "o", color=color, ms=4)
-    axis.set_xlabel("longitudinal creepage (-)")
-    axis.set_ylabel("adhesion coefficient (-)")
-    axis.set_title("creep curves (lines, peaks as dots) and operating points reached (specks)")
-    axis.legend(fontsize=8, ncol=2)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+def curve_table(conditions: tuple, thresholds: tuple[float, ...]) -> list[dict[str, Any]]:
+    """Name, peak adhesion and creepage, and true class of each held-out curve."""
+    rows = []
+    for curve in conditions:
+        creepage, peak = curve_peak(curve, REPORT_SPEED)
+        rows.append({"name": curve.name, "peak_adhesion": peak, "peak_creepage": creepage,
+                     "class": int(adhesion_class(peak, thresholds)), "definition": curve_to_json(curve)})
+    return rows
+
+
+def evaluate_estimation(agents: dict[str, Agent], config, episodes: int, seed: int, workers: int, out: Path
+                        ) -> dict[str, Any]:
+    """Record held-out episodes once, score every estimation agent on them, plot; returns the figures."""
+    from agents.plots import pick_episode, plot_confusions, plot_timeline
+
+    with tqdm(total=episodes, desc="recording held-out estimation episodes", unit="episode") as bar:
+        recorded = record_episodes(config, episodes=episodes, envs=min(256, episodes), seed=seed, workers=workers,
+                                   progress=bar.update)
+    results, estimates, peaks = {}, {}, {}
+    for name, agent in tqdm(agents.items(), desc="estimation agents", unit="agent"):
+        estimates[name], peaks[name] = run_estimator(agent, recorded)
+        results[name] = estimation_metrics(estimates[name], peaks[name], recorded, config.n_classes)
+    names = class_names(config)
+    plot_confusions(results, names, out / "confusion.png")
+    plot_timeline(recorded, pick_episode(recorded), estimates, peaks, names, out / "timeline.png")
+    return results
+
+
+def evaluate_traction(agents: dict[str, Agent], config, episodes: int, seed: int, out: Path) -> dict[str, Any]:
+    """Drive the same held-out episodes with every traction agent; returns the figures."""
+    from agents.plots import plot_traction
+
+    results, runs = {}, {}
+    with tqdm(total=len(agents) * config.max_steps, desc="traction agents", unit="step") as bar:
+        for name, agent in agents.items():
+            runs[name] = run_traction(agent, episodes, seed, config, progress=bar.update)
+            bar.n = (list(agents).index(name) + 1) * config.max_steps
+            bar.refresh()
+            results[name] = traction_metrics(runs[name], config)
+    plot_traction(runs, results, out / "traction.png")
+    return results
+
+
+def _format(value: Any, digits: int = 3) -> str:
+    if value is None or (isinstance(value, float) and value != value):
+        return "-"
+    return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+
+def print_tables(curves: list[dict], estimation: dict[str, Any], traction: dict[str, Any], names: tuple) -> None:
+    print("\nheld-out curves: " + ", ".join(f"{c['name']} (peak {c['peak_adhesion']:.3f}, class "
+                                             f"'{names[c['class']]}')" for c in curves))
+    if estimation:
+        print("\n| estimation agent | accuracy | settled | macro-F1 | unsafe over-est. | latency median (s) "
+              "| latency p95 (s) | detected | peak MAE |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for name, r in estimation.items():
+            print(f"| {name} | {_format(r['accuracy'])} | {_format(r['settled_accuracy'])} | {_format(r['macro_f1'])} "
+                  f"| {_format(r['unsafe_overestimate_rate'])} | {_format(r['latency_median_s'], 1)} "
+                  f"| {_format(r['latency_p95_s'], 1)} | {_format(r['detected_share'], 2)} "
+                  f"| {_format(r['peak_mae'])} |")
+        conditions = list(next(iter(estimation.values()))["accuracy_by_condition"])
+        print("\n| accuracy by curve | " + " | ".join(conditions) + " |")
+        print("|---|" + "---|" * len(conditions))
+        for name, r in estimation.items():
+            print(f"| {name} | " + " | ".join(_format(r["accuracy_by_condition"][c]) for c in conditions) + " |")
+    if traction:
+        print("\n| traction agent | utilisation | beyond peak | slip events | distance (m) | traction work (MJ) "
+              "| creep work (kJ) | mean command |")
+        print("|---|---|---|---|---|---|---|---|")
+        for name, r in traction.items():
+            print(f"| {name} | {_format(r['utilisation'])} | {_format(r['beyond_peak_share'])} | {r['slip_events']} "
+                  f"| {_format(r['distance_m'], 0)} | {_format(r['traction_work_MJ'], 2)} "
+                  f"| {_format(r['creep_work_kJ'], 1)} | {_format(r['mean_command'], 2)} |")
+
+
+def _write_csv(results: dict[str, Any], path: Path) -> None:
+    rows = [{"agent": name, **{k: v for k, v in r.items() if not isinstance(v, (list, dict))}}
+            for name, r in results.items()]
+    if rows:
+        with open(path, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,33 +191,42 @@ def main(argv: list[str] | None = None) -> int:
     if "--paper" in argv:
         return _paper(argv)
     args = _parser().parse_args(argv)
-    names = list(RAIL_CONDITIONS) if args.conditions == ["all"] else args.conditions
+    started = time.perf_counter()
+    single_thread()
     try:
-        configs = [SimulationConfig(condition=name, seconds=args.seconds, speed=args.speed, traction=args.traction,
-                                    track=args.track, seed=args.seed) for name in names]
-        records = [simulate(config) for config in tqdm(configs, desc="simulating", unit="condition")]
-    except (WheelrailError, ValueError, KeyError) as error:
-        print(f"error: {error.args[0] if isinstance(error, KeyError) else error}", file=sys.stderr)
+        if args.episodes < 1:
+            raise WheelrailError(f"--episodes must be at least 1, got {args.episodes}")
+        options: dict[str, Any] = {"split": "heldout", "episode_seconds": args.seconds}
+        if args.curves is not None:
+            options["heldout_conditions"] = load_curves(args.curves)
+        agents = load_agents(args.runs, args.models, not args.no_baselines)
+        if not agents:
+            raise WheelrailError(f"no agent to evaluate: {args.models} holds none and no --runs were given")
+        estimation_config = make_config(**options)
+        traction_config = make_config(**options)
+        args.out.mkdir(parents=True, exist_ok=True)
+        by_task = {task: {n: a for n, a in agents.items() if a.task == task} for task in ("adhesion", "traction")}
+        estimation = evaluate_estimation(by_task["adhesion"], estimation_config, args.episodes, args.seed,
+                                         args.workers, args.out) if by_task["adhesion"] else {}
+        traction = evaluate_traction(by_task["traction"], traction_config, args.episodes, args.seed,
+                                     args.out) if by_task["traction"] else {}
+    except (WheelrailError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
         return 2
-    rows = [record.summary() for record in records]
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "report.json").write_text(json.dumps({"settings": vars(args) | {"out": str(args.out)},
-                                                      "conditions": rows}, indent=2))
-    with open(args.out / "report.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    _plot(records, args.out / "creep_curves.png")
-
-    print(f"\ntraction {args.traction:.0%} of peak, {args.seconds:g} s from {args.speed:g} m/s, track {args.track}\n")
-    print("| condition | peak mu | peak creepage | creepage reached | mu used | RMS yaw rate (rad/s) "
-          "| RMS lateral accel (m/s^2) |")
-    print("|---|---|---|---|---|---|---|")
-    for row in rows:
-        print(f"| {row['condition']} | {row['peak_adhesion']:.3f} | {row['peak_creepage']:.4f} | "
-              f"{row['final_creepage']:.4f} | {row['final_adhesion_used']:.3f} | {row['yaw_rate_rms_rad_s']:.4f} | "
-              f"{row['lateral_accel_rms_m_s2']:.4f} |")
-    print(f"\nwrote {args.out / 'report.json'}, {args.out / 'report.csv'}, {args.out / 'creep_curves.png'}")
+    names = class_names(estimation_config)
+    curves = curve_table(estimation_config.conditions,
+                         estimation_config.thresholds)
+    print_tables(curves, estimation, traction, names)
+    settings = {"episodes": args.episodes, "seconds": args.seconds, "seed": args.seed,
+                "curves": str(args.curves) if args.curves else "C_E, C_F, C_G, C_H",
+                "agents": {name: agent.describe() for name, agent in agents.items()}}
+    results = {"settings": settings, "class_names": list(names), "heldout_curves": curves,
+               "estimation": estimation, "traction": traction, "seconds": time.perf_counter() - started}
+    (args.out / "results.json").write_text(json.dumps(jsonable(results), indent=2) + "\n")
+    _write_csv(estimation, args.out / "estimation.csv")
+    _write_csv(traction, args.out / "traction.csv")
+    written = [p.name for p in sorted(args.out.iterdir()) if p.suffix in (".json", ".csv", ".png")]
+    print(f"\n{time.perf_counter() - started:.0f} s; wrote {', '.join(written)} in {args.out}")
     return 0
 
 

@@ -1,28 +1,82 @@
-"""Train wheelrail's agents (threshold, torch classifier, stable-baselines3 policies).
+"""Train wheelrail's agents: the threshold classifier, the torch classifier and stable-baselines3 policies.
 
-No agent exists yet: they arrive with the decision-layer issue (#5), which builds on the filter bank (#3) and
-the environments (#4). Until then this command lists the (empty) registry and exits with status 2, so that a
-script calling it cannot mistake it for a finished training run.
+Each run goes into its own folder (--out): the agent (agent.json and its model files), train_config.json,
+the training curve (curve.csv, curve.png) and metrics.json with its figures on validation episodes (training
+conditions, other seeds). The held-out conditions are never used here; evaluate.py scores on them.
+
+Examples:
+  python train.py --agent classifier --seed 0 --out runs/classifier
+  python train.py --agent ppo-wsp --timesteps 1000000 --workers 2 --out runs/ppo-wsp-long
+  python train.py --agent all --out models          # what the shipped models/ folder holds
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
+from pathlib import Path
 
 from agents import AGENTS
+from agents.training import train_agent
+from wheelrail_env.errors import WheelrailError
+
+#: What --agent all trains, in this order (the WSP baselines are rules; their folders are written too).
+ALL = ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "full-torque", "reactive-wsp", "oracle-wsp")
+
+
+def _option(text: str) -> tuple[str, object]:
+    """KEY=VALUE with VALUE read as JSON where it parses (numbers, lists, true/false), else as a string."""
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"options are KEY=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     epilog=__doc__.split("\n\n", 2)[2],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--agent", required=True, choices=sorted(AGENTS) + ["all"], help="agent kind to train")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random source (default 0)")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/AGENT-seedN; with --agent all, one "
+                                                 "subfolder per agent)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="worker processes: recording episodes (threshold, classifier) or stable-baselines3 "
+                             "SubprocVecEnv environments (RL; 1 = the native vector env in this process)")
+    parser.add_argument("--episodes", type=int, help="training episodes of the supervised agents (default 1024)")
+    parser.add_argument("--validation-episodes", type=int, help="validation episodes (default 256)")
+    parser.add_argument("--timesteps", type=int, help="training decisions of the RL agents (default: per agent, "
+                                                      "see docs/agents.md)")
+    parser.add_argument("--epochs", type=int, help="epochs of the torch classifier (default 12)")
+    parser.add_argument("--option", type=_option, action="append", default=[], metavar="KEY=VALUE",
+                        help="environment option (an EnvConfig field), repeatable, e.g. --option window=0.5")
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__.split("\n\n")[1])
-    parser.add_argument("--agent", choices=sorted(AGENTS) or None, help="agent to train")
-    parser.add_argument("--seed", type=int, default=0, help="random seed")
-    parser.add_argument("--out", default="runs/train", help="run folder")
-    parser.parse_args(argv)
-    if not AGENTS:
-        print("error: no trainable agent is registered yet (they come with the decision-layer issue, #5)",
-              file=sys.stderr)
-        return 2
+    args = _parser().parse_args(argv)
+    kinds = ALL if args.agent == "all" else (args.agent,)
+    base = args.out or Path("runs" if args.agent == "all" else f"runs/{args.agent}-seed{args.seed}")
+    options = dict(args.option)
+    for kind in kinds:
+        out = base / kind if args.agent == "all" else base
+        started = time.perf_counter()
+        try:
+            metrics = train_agent(kind, out, seed=args.seed, workers=args.workers, episodes=args.episodes,
+                                  validation_episodes=args.validation_episodes, timesteps=args.timesteps,
+                                  epochs=args.epochs, env_options=options)
+        except WheelrailError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        figures = metrics["validation"]
+        headline = (f"accuracy {figures['accuracy']:.3f}" if "accuracy" in figures
+                    else f"utilisation {figures['utilisation']:.3f}, {figures['slip_events']} slip events")
+        print(f"{kind}: validation {headline}; {time.perf_counter() - started:.0f} s; wrote {out}")
     return 0
 
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Set up the venv and run the main job with its defaults (extra arguments go to it).
+# Set up the venv and run the main job with its defaults: evaluate the shipped agents on the held-out curves
+# (extra arguments go to evaluate.py, e.g. --episodes 64 or --curves examples/curves.json).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-.venv/bin/python -m wheelrail_env simulate "$@"
+.venv/bin/python evaluate.py "$@"

@@ -228,3 +228,196 @@ def test_from_peak_recovers_any_reachable_peak(peak_adhesion, peak_creepage, fal
     creepage, adhesion = curve.peak()
     assert creepage == pytest.approx(peak_creepage, rel=1e-6)
     assert adhesion == pytest.approx(peak_adhesion, rel=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Tabulated curves: measured points joined by a monotone cubic Hermite interpolant (PCHIP).
+# ---------------------------------------------------------------------------------------------------------
+from wheelrail_env.creep import FAMILY_TABULATED, MAX_TABLE_KNOTS, TabulatedCurve  # noqa: E402
+from wheelrail_env.params import WheelsetParams  # noqa: E402
+from wheelrail_env.plant import WheelsetPlant, state_derivative, stiffest_rate  # noqa: E402
+
+# A twin-disc-like curve on uneven spacing: it rises, peaks at 1 % and falls.
+TABLE_CREEP = (0.0005, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.3)
+TABLE_ADHESION = (0.06, 0.17, 0.26, 0.30, 0.29, 0.25, 0.22, 0.18)
+TABLE = TabulatedCurve(TABLE_CREEP, TABLE_ADHESION, "twin-disc")
+C_B = creep_curve("C_B")
+
+
+def sampled(curve, creepage, name="sampled"):
+    creepage = np.asarray(creepage)
+    return TabulatedCurve(tuple(creepage), tuple(curve.adhesion(creepage)), name)
+
+
+def test_tabulated_curve_passes_through_its_points():
+    np.testing.assert_allclose(TABLE.adhesion(np.array(TABLE_CREEP)), TABLE_ADHESION, rtol=1e-14, atol=0.0)
+
+
+def test_tabulated_curve_starts_at_the_origin():
+    assert TABLE.knot_creepage[0] == 0.0 and TABLE.knot_adhesion[0] == 0.0
+    assert TABLE == TabulatedCurve((0.0, *TABLE_CREEP), (0.0, *TABLE_ADHESION), "twin-disc")
+
+
+def test_tabulated_slope_is_continuous_across_points():
+    knots = np.array(TABLE_CREEP[:-1])
+    step = 1e-9
+    left = (TABLE.adhesion(knots) - TABLE.adhesion(knots - step)) / step
+    right = (TABLE.adhesion(knots + step) - TABLE.adhesion(knots)) / step
+    np.testing.assert_allclose(left, right, rtol=0.0, atol=1e-4 * TABLE.initial_slope())
+
+
+def test_tabulated_slope_matches_central_difference():
+    creepage = np.concatenate([np.geomspace(1e-5, 0.29, 60), [0.35, 0.8]])
+    step = 1e-8
+    numeric = (TABLE.adhesion(creepage + step) - TABLE.adhesion(creepage - step)) / (2 * step)
+    np.testing.assert_allclose(TABLE.slope(creepage), numeric, rtol=1e-5, atol=1e-5)
+
+
+def test_tabulated_curve_is_flat_beyond_its_last_point_with_a_continuous_slope():
+    beyond = np.array([0.3, 0.31, 0.5, 0.99, 5.0])
+    np.testing.assert_allclose(TABLE.adhesion(beyond), TABLE_ADHESION[-1], rtol=1e-14)
+    assert np.all(TABLE.slope(beyond) == 0.0)
+    assert abs(float(TABLE.slope(0.3 - 1e-9))) < 1e-6
+
+
+def test_tabulated_secant_at_zero_is_the_initial_slope():
+    assert float(TABLE.secant(0.0)) == pytest.approx(float(TABLE.slope(0.0)), rel=1e-14)
+    assert float(TABLE.secant(1e-12)) == pytest.approx(float(TABLE.secant(0.0)), rel=1e-8)
+    assert float(TABLE.secant(0.0)) == pytest.approx(TABLE.coefficients()[1 + 2 * len(TABLE.knot_creepage)])
+
+
+def test_tabulated_adhesion_is_odd():
+    creepage = np.linspace(0.0, 0.5, 26)
+    np.testing.assert_array_equal(TABLE.adhesion(-creepage), -TABLE.adhesion(creepage))
+
+
+def test_tabulated_curve_does_not_overshoot_its_points():
+    # PCHIP: between two points the curve stays between their adhesion values.
+    knots = np.array((0.0, *TABLE_CREEP))
+    for k in range(len(knots) - 1):
+        inner = TABLE.adhesion(np.linspace(knots[k], knots[k + 1], 50))
+        low, high = sorted(TABLE.knot_adhesion[k: k + 2])
+        assert low - 1e-15 <= inner.min() and inner.max() <= high + 1e-15
+
+
+def test_tabulated_peak_is_the_maximum_and_slope_vanishes_there():
+    creepage, adhesion = TABLE.peak()
+    assert (creepage, adhesion) == (0.01, 0.30)
+    assert adhesion >= TABLE.adhesion(np.geomspace(1e-6, 1.0, 20_000)).max()
+    assert float(TABLE.slope(creepage)) == 0.0
+
+
+def test_rising_table_peaks_where_its_flat_continuation_starts():
+    rising = TabulatedCurve((0.001, 0.01, 0.1), (0.05, 0.15, 0.2))
+    assert rising.peak() == (0.1, 0.2)
+    assert rising.creepage_at(0.2) == 0.1
+
+
+def test_table_sampled_from_c_b_reproduces_its_peak():
+    grid = np.geomspace(1e-4, 0.3, 40)
+    creepage, adhesion = sampled(C_B, grid).peak()
+    assert adhesion == pytest.approx(C_B.peak_adhesion(), rel=0.02)
+    assert abs(math.log(creepage / C_B.peak_creepage())) <= math.log(grid[1] / grid[0])  # within one spacing
+
+
+def test_table_sampled_from_c_b_reproduces_its_adhesion_between_points():
+    table = sampled(C_B, np.geomspace(1e-4, 0.3, 40))
+    between = np.geomspace(1e-4, 0.3, 3001)
+    np.testing.assert_allclose(table.adhesion(between), C_B.adhesion(between), rtol=0.01)
+
+
+def test_compiled_kernel_matches_python_api_for_tables():
+    for creepage in (0.0, 1e-7, 3e-4, 0.002, 0.01, 0.07, 0.3, 0.6):
+        value = secant_kernel(FAMILY_TABULATED, TABLE.coefficients(), creepage, 0.0)
+        assert value == float(TABLE.secant(creepage))
+
+
+def test_tabulated_coefficient_vector_layout():
+    vector = TABLE.coefficients()
+    n = len(TABLE_CREEP) + 1
+    assert vector[0] == n and len(vector) == 1 + 3 * n
+    assert tuple(vector[1: n + 1]) == TABLE.knot_creepage and tuple(vector[n + 1: 2 * n + 1]) == TABLE.knot_adhesion
+    assert vector[-1] == 0.0  # the last point's derivative: flat continuation
+
+
+# Gently rising at first, then steep: the initial slope is not the table's largest.
+STEEP = TabulatedCurve((0.001, 0.002, 0.003, 0.01), (0.002, 0.005, 0.1, 0.15), "steep")
+
+
+def test_max_slope_of_a_table_is_its_steepest_slope():
+    dense = np.abs(STEEP.slope(np.linspace(0.0, 0.02, 200_001)))
+    assert STEEP.max_slope() > 2.0 * STEEP.initial_slope()
+    assert STEEP.max_slope() == pytest.approx(dense.max(), rel=1e-6)
+
+
+def test_plant_stiffness_bound_follows_the_steepest_part_of_a_table():
+    # stiffest_rate is linear in the curve's slope bound: a table scales it by max_slope, not initial_slope.
+    params, reference = WheelsetParams(), creep_curve("C_A")
+    per_slope = stiffest_rate(params, reference, 1.0) / reference.initial_slope()
+    assert stiffest_rate(params, STEEP, 1.0) == pytest.approx(per_slope * STEEP.max_slope(), rel=1e-12)
+
+
+def test_plant_on_a_dense_table_of_c_b_follows_c_b():
+    params = WheelsetParams()
+    torque = 0.6 * 2.0 * params.normal_load * params.wheel_radius * C_B.peak_adhesion()
+    table = sampled(C_B, np.geomspace(1e-5, 0.6, MAX_TABLE_KNOTS - 1))
+    reference = WheelsetPlant(params, "C_B").step(torque, 1000)
+    tabulated = WheelsetPlant(params, table).step(torque, 1000)
+    scale = np.abs(reference.creepage_right).max()
+    np.testing.assert_allclose(tabulated.creepage_right, reference.creepage_right, rtol=0.0, atol=0.01 * scale)
+    np.testing.assert_allclose(tabulated.creepage_left, reference.creepage_left, rtol=0.0, atol=0.01 * scale)
+
+
+def test_state_derivative_of_a_table_agrees_with_the_plant_loop():
+    params = WheelsetParams()
+    plant = WheelsetPlant(params, TABLE)
+    plant.step(3000.0, 50)
+    state = plant.state[0].copy()
+    force = plant.step(3000.0, 1).tractive_force[0, 0]
+    rates = state_derivative(state, params, TABLE, 3000.0)
+    assert rates[1] * params.vehicle_mass == pytest.approx(force, rel=1e-12)
+
+
+def test_batch_mixing_a_table_and_an_exponential_curve_equals_separate_plants():
+    params = WheelsetParams()
+    batch = WheelsetPlant(params, [TABLE, "C_A"]).step(2000.0, 500)
+    for b, condition in enumerate((TABLE, "C_A")):
+        alone = WheelsetPlant(params, condition).step(2000.0, 500)
+        np.testing.assert_array_equal(batch.signals[:, b], alone.signals[:, 0])
+
+
+def test_restart_onto_a_wider_table_and_back_follows_each_curve():
+    params = WheelsetParams()
+    plant = WheelsetPlant(params, ["C_A", TABLE])
+    wide = sampled(C_B, np.geomspace(1e-5, 0.6, MAX_TABLE_KNOTS - 1))
+    for condition in (wide, "C_C", TABLE):
+        start = WheelsetPlant(params, condition).state[0].copy()
+        plant.restart(0, start, condition=condition)
+        plant.reset(np.stack([start, plant.state[1]]))
+        alone = WheelsetPlant(params, condition)
+        np.testing.assert_array_equal(plant.step(1500.0, 300).signals[:, 0], alone.step(1500.0, 300).signals[:, 0])
+
+
+@pytest.mark.parametrize("creepage,adhesion,words", [
+    ((0.01,), (0.1,), "at least 2"),
+    ((0.01, 0.02), (0.1, 0.2, 0.3), "equal lengths"),
+    ((0.01, math.nan), (0.1, 0.2), "finite"),
+    ((0.01, 0.02), (0.1, math.inf), "finite"),
+    ((0.02, 0.01), (0.1, 0.2), "strictly increasing"),
+    ((0.01, 0.01), (0.1, 0.2), "strictly increasing"),
+    ((-0.01, 0.02), (0.1, 0.2), ">= 0"),
+    ((0.01, 1.0), (0.1, 0.2), "below"),
+    ((0.01, 0.02), (0.1, -0.2), "lie in"),
+    ((0.01, 0.02), (0.1, 2.5), "lie in"),
+    ((0.01, 0.02), (0.0, 0.0), "above 0"),
+    ((0.0, 0.02), (0.1, 0.2), "zero creepage must be 0"),
+    (tuple(np.linspace(0.0, 0.5, MAX_TABLE_KNOTS + 1)), (0.0,) + (0.2,) * MAX_TABLE_KNOTS, "at most 64"),
+    (tuple(np.linspace(0.01, 0.5, MAX_TABLE_KNOTS)), (0.2,) * MAX_TABLE_KNOTS, "at most 64"),
+    ((0.01, 0.02, 0.03), (0.0, 0.1, 0.2), "positive slope"),
+    ((0.01, 0.02), (0.001, 0.1), "positive slope"),
+    (("a", "b"), (0.1, 0.2), "numbers"),
+    (0.01, 0.1, "sequence"),
+])
+def test_tabulated_curve_rejects_impossible_points(creepage, adhesion, words):
+    with pytest.raises(ParameterError, match=words):
+        TabulatedCurve(creepage, adhesion)

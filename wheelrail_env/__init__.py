@@ -17,6 +17,7 @@ from .creep import (
     CreepCurve,
     ExponentialCurve,
     PolachCurve,
+    TabulatedCurve,
     creep_coefficients,
     creep_curve,
     creep_forces,
@@ -47,10 +48,10 @@ register_environments()
 __version__ = "0.1.0"
 
 __all__ = [
-    "PAPER_CURVES", "RAIL_CONDITIONS", "CreepCurve", "ExponentialCurve", "PolachCurve", "creep_coefficients",
-    "creep_curve", "creep_forces", "rail_condition", "InputShapeError", "ParameterError", "SpeedRangeError",
-    "UnknownConditionError", "WheelrailError", "DesignError", "InvalidSampleError", "BankOutput", "BankSetup",
-    "DesignPoint", "FilterBank", "KalmanBucyFilter", "design_bank", "design_filter", "paper_designs",
+    "PAPER_CURVES", "RAIL_CONDITIONS", "CreepCurve", "ExponentialCurve", "PolachCurve", "TabulatedCurve",
+    "creep_coefficients", "creep_curve", "creep_forces", "rail_condition", "InputShapeError", "ParameterError",
+    "SpeedRangeError", "UnknownConditionError", "WheelrailError", "DesignError", "InvalidSampleError", "BankOutput",
+    "BankSetup", "DesignPoint", "FilterBank", "KalmanBucyFilter", "design_bank", "design_filter", "paper_designs",
     "reformulated_model", "small_signal_model", "WheelsetParams",
     "WheelsetPlant", "max_stable_step", "state_derivative", "steady_traction_state", "Sensors", "SensorSpec",
     "SimulationConfig", "simulate", "TrackProfile", "alignment_spectrum", "synthesise", "__version__",

@@ -1,8 +1,8 @@
 """Creep curves: the adhesion coefficient mu as a function of creepage, and the combined creep law.
 
 A creep curve gives the ratio mu = F / N of tangential creep force to normal load as a function of the total
-creepage lambda (dimensionless slip, eq. 4). Two parametric families are provided, both evaluated by the same
-compiled kernels in numpy code and in the plant's inner loop:
+creepage lambda (dimensionless slip, eq. 4). Two parametric families and a tabulated one are provided, each
+evaluated by the same compiled kernels in numpy code and in the plant's inner loop:
 
 * :class:`PolachCurve`: the model of O. Polach, "Creep forces in simulations of traction vehicles running on
   adhesion limit", Wear 258 (2005) 992-1000, eqs. 10-13, with friction falling with slip velocity. It depends
@@ -10,6 +10,8 @@ compiled kernels in numpy code and in the plant's inner loop:
 * :class:`ExponentialCurve`: an exponential saturation with falling friction in creepage,
   mu(lambda) = mu_s (1 - exp(-k lambda / mu_s)) ((1 - A) exp(-B lambda) + A); it does not depend on speed, so
   its peak adhesion is one number. The named rail conditions of the catalogue use it.
+* :class:`TabulatedCurve`: measured points (creepage, adhesion), as a twin-disc or tribometer test gives them,
+  joined by a monotone piecewise-cubic Hermite interpolant (PCHIP) and continued flat beyond the last point.
 
 ``docs/model.md`` derives the combined creep law and the small-signal creep coefficients; in short: the
 resultant force follows the total creepage, F = mu(lambda) N, and is split between directions by
@@ -25,7 +27,9 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, vectorize
+from numba import njit, types, vectorize
+from numba.extending import overload
+from scipy.interpolate import PchipInterpolator
 from scipy.optimize import brentq
 
 from ._jit import FAST
@@ -34,8 +38,12 @@ from .errors import ParameterError, UnknownConditionError
 #: Kernel family codes understood by :func:`secant_kernel`.
 FAMILY_POLACH = 0
 FAMILY_EXPONENTIAL = 1
-#: Length of the coefficient vector every family hands to the compiled kernels.
+FAMILY_TABULATED = 2
+#: Length of the coefficient vector the parametric families hand to the compiled kernels. A tabulated curve of
+#: n knots hands 1 + 3 n values, [n, x_0..x_{n-1}, y_0..y_{n-1}, d_0..d_{n-1}] (see :class:`TabulatedCurve`).
 N_COEFFICIENTS = 6
+#: Most knots a tabulated curve may have (including a prepended (0, 0)): its coefficient vector then holds 193.
+MAX_TABLE_KNOTS = 64
 
 #: Creepage range searched for a curve's peak: above 1 a braked wheel would turn backwards.
 MAX_CREEPAGE = 1.0
@@ -130,14 +138,123 @@ def exponential_slope(creepage, initial_slope, saturation_rate, fall_ratio, fall
 
 
 @njit(cache=True, fastmath=FAST)
-def secant_kernel(family: int, coefficients: np.ndarray, creepage: float, speed: float) -> float:
-    """mu / lambda for a curve given as (family code, coefficient vector): what the plant's loop calls."""
+def _table_segment(table, lam):
+    """Index k of the segment x_k <= lam < x_{k+1} of a tabulated curve's table, or n - 1 beyond the last knot.
+
+    ``table`` is [n, x_0..x_{n-1}, y_0..y_{n-1}, d_0..d_{n-1}] with x_0 = 0 and lam >= 0; bisection, at most
+    six halvings for the 64 knots allowed. A NaN creepage lands in segment 0 (and gives NaN).
+    """
+    n = int(table[0])
+    if lam >= table[n]:
+        return n - 1
+    low = 0
+    high = n - 1
+    while high - low > 1:
+        middle = (low + high) // 2
+        if table[1 + middle] <= lam:
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+@njit(cache=True, fastmath=FAST)
+def tabulated_secant(table, creepage):
+    """mu / lambda of a tabulated curve (cubic Hermite between knots, flat beyond the last); equals d_0 at 0.
+
+    On segment k, t = (lambda - x_k) / h, h = x_{k+1} - x_k and
+    mu = y_k (1 + 2t)(1 - t)^2 + h d_k t (1 - t)^2 + y_{k+1} t^2 (3 - 2t) + h d_{k+1} t^2 (t - 1).
+    On the first segment x_0 = y_0 = 0, lambda = h t and every term carries a factor t, so the ratio is taken
+    as mu / lambda = (1/h) [h d_0 (t - 1)^2 + y_1 t (3 - 2t) + h d_1 t (t - 1)] without a 0/0.
+    """
+    lam = abs(creepage)
+    n = int(table[0])
+    k = _table_segment(table, lam)
+    if k == n - 1:
+        return table[2 * n] / lam
+    x0 = table[1 + k]
+    h = table[2 + k] - x0
+    t = (lam - x0) / h
+    y1 = table[2 + n + k]
+    d0 = table[1 + 2 * n + k]
+    d1 = table[2 + 2 * n + k]
+    s = 1.0 - t
+    if k == 0:
+        return (h * d0 * s * s + y1 * t * (3.0 - 2.0 * t) - h * d1 * t * s) / h
+    y0 = table[1 + n + k]
+    mu = y0 * (1.0 + 2.0 * t) * s * s + h * d0 * t * s * s + y1 * t * t * (3.0 - 2.0 * t) - h * d1 * t * t * s
+    return mu / lam
+
+
+@njit(cache=True, fastmath=FAST)
+def tabulated_slope(table, creepage):
+    """d mu / d lambda of a tabulated curve at lambda >= 0: the derivative of the Hermite cubic, 0 beyond the
+    last knot. On segment k: 6 t (1 - t) (y_{k+1} - y_k) / h + d_k (1 - t)(1 - 3t) + d_{k+1} t (3t - 2)."""
+    lam = abs(creepage)
+    n = int(table[0])
+    k = _table_segment(table, lam)
+    if k == n - 1:
+        return 0.0 * lam  # 0, or NaN for a NaN creepage
+    x0 = table[1 + k]
+    h = table[2 + k] - x0
+    t = (lam - x0) / h
+    rise = table[2 + n + k] - table[1 + n + k]
+    return (6.0 * t * (1.0 - t) * rise / h + table[1 + 2 * n + k] * (1.0 - t) * (1.0 - 3.0 * t)
+            + table[2 + 2 * n + k] * t * (3.0 * t - 2.0))
+
+
+@njit(cache=True, fastmath=FAST)
+def _tabulated_map(table, creepage, slope):
+    """tabulated_slope (``slope`` True) or tabulated_secant of every element of the 1-D array ``creepage``."""
+    out = np.empty(creepage.size)
+    for i in range(creepage.size):
+        out[i] = tabulated_slope(table, creepage[i]) if slope else tabulated_secant(table, creepage[i])
+    return out
+
+
+@njit(cache=True, fastmath=FAST)
+def parametric_secant_kernel(family: int, coefficients: np.ndarray, creepage: float, speed: float) -> float:
+    """secant_kernel for the parametric families only (Polach, else exponential). The plant's loop is
+    specialised on it for those curves, so that their compiled code is not disturbed by the tabulated branch."""
     if family == FAMILY_POLACH:
         return polach_secant(
             creepage, speed, coefficients[0], coefficients[1], coefficients[2],
             coefficients[3], coefficients[4], coefficients[5],
         )
     return exponential_secant(creepage, coefficients[0], coefficients[1], coefficients[2], coefficients[3])
+
+
+def selected_secant(kernel, family: int, coefficients: np.ndarray, creepage: float, speed: float) -> float:
+    """secant_kernel with the family group fixed at compile time by the *type* of ``kernel``: None for the
+    parametric families (parametric_secant_kernel), an integer for tabulated curves. The plant's loop is
+    compiled once for each, so that adding the tabulated branch left the parametric families' compiled code,
+    and so their results, bit for bit as they were."""
+    if kernel is None:
+        return float(parametric_secant_kernel(family, coefficients, creepage, speed))
+    return float(tabulated_secant(coefficients, creepage))
+
+
+@overload(selected_secant, jit_options={"fastmath": FAST})
+def _selected_secant_overload(kernel, family, coefficients, creepage, speed):
+    if isinstance(kernel, types.NoneType):
+        def parametric(kernel, family, coefficients, creepage, speed):
+            return parametric_secant_kernel(family, coefficients, creepage, speed)
+        return parametric
+
+    def tabulated(kernel, family, coefficients, creepage, speed):
+        return tabulated_secant(coefficients, creepage)
+    return tabulated
+
+
+@njit(cache=True, fastmath=FAST)
+def secant_kernel(family: int, coefficients: np.ndarray, creepage: float, speed: float) -> float:
+    """mu / lambda for a curve given as (family code, coefficient vector), any family.
+
+    The plant's loop calls the same formulas through :func:`selected_secant`, compiled per family group.
+    """
+    if family == FAMILY_TABULATED:
+        return tabulated_secant(coefficients, creepage)
+    return parametric_secant_kernel(family, coefficients, creepage, speed)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -211,8 +328,14 @@ class CreepCurve(ABC):
         return self._slope(np.abs(self._creepage(creepage)), self._speed(speed))
 
     def initial_slope(self, speed: float | None = None) -> float:
-        """d mu / d lambda at lambda = 0 (1/unit creepage); for these families the largest slope and secant."""
+        """d mu / d lambda at lambda = 0 (1/unit creepage); for the parametric families the largest slope and
+        secant (a tabulated curve may be steeper elsewhere: see :meth:`max_slope`)."""
         return float(self.secant(0.0, speed))
+
+    def max_slope(self, speed: float | None = None) -> float:
+        """Largest |d mu / d lambda| over all creepages (1/unit creepage), which also bounds the secant mu / lambda
+        (mu(0) = 0): what the plant's stability bound needs. The initial slope for the parametric families."""
+        return self.initial_slope(speed)
 
     def peak(self, speed: float | None = None) -> tuple[float, float]:
         """(creepage, adhesion) at the curve's maximum over 0 < lambda <= MAX_CREEPAGE (saturation point).
@@ -381,6 +504,113 @@ class ExponentialCurve(CreepCurve):
 
     def _slope(self, creepage: np.ndarray, speed: float) -> np.ndarray:
         return exponential_slope(creepage, *self.coefficients()[:4])
+
+
+def _as_points(name: str, values) -> np.ndarray:
+    """``values`` as a 1-D float64 array, or ParameterError naming ``name``."""
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
+        raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}")
+    if any(isinstance(value, (bool, np.bool_)) for value in values):
+        raise ParameterError(f"{name} must hold numbers, not booleans")
+    try:
+        array = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}") from None
+    if array.ndim != 1:
+        raise ParameterError(f"{name} must be a flat sequence of numbers, got shape {array.shape}")
+    return array
+
+
+@dataclass(frozen=True)
+class TabulatedCurve(CreepCurve):
+    """A measured creep curve: points (creepage, adhesion), as a twin-disc or tribometer test gives them.
+
+    The points are joined by a monotone piecewise-cubic Hermite interpolant (PCHIP, Fritsch & Carlson, SIAM J.
+    Numer. Anal. 17 (1980) 238; the knot derivatives of scipy.interpolate.PchipInterpolator): the curve passes
+    through every point, its slope is continuous, and between two points it stays between their adhesion
+    values (no overshoot, local extrema only at points). A point (0, 0) is prepended when the first creepage is
+    above 0. The derivative at the last point is set to 0 and the curve is continued flat beyond it: adhesion
+    equals the last value for every larger creepage, with a continuous slope (0 there). Speed-independent.
+
+    The fields ``knot_creepage`` and ``knot_adhesion`` hold the knots as tuples of floats, (0, 0) included, so
+    curves built with or without that point compare equal. (They are not called ``creepage`` and ``adhesion``:
+    :meth:`adhesion` is the curve's evaluation method.) In the compiled kernels the curve is the vector
+    [n, x_0..x_{n-1}, y_0..y_{n-1}, d_0..d_{n-1}] (1 + 3 n values, d the knot derivatives).
+    """
+
+    knot_creepage: tuple[float, ...]
+    """Creepage of each point, -: strictly increasing, from 0 up to below MAX_CREEPAGE."""
+    knot_adhesion: tuple[float, ...]
+    """Adhesion coefficient at each point, -: in [0, 2], 0 at zero creepage."""
+    name: str = "tabulated"
+    _table: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        x = _as_points("creepage", self.knot_creepage)
+        y = _as_points("adhesion", self.knot_adhesion)
+        _require(len(x) >= 2, f"a tabulated curve needs at least 2 points, got {len(x)}")
+        _require(len(x) == len(y), f"creepage and adhesion must have equal lengths, got {len(x)} and {len(y)}")
+        _require(bool(np.all(np.isfinite(x))), "creepage values must all be finite")
+        _require(bool(np.all(np.isfinite(y))), "adhesion values must all be finite")
+        _require(bool(np.all(x >= 0.0)), f"creepage values must be >= 0, got {x.min()!r}")
+        _require(bool(np.all(np.diff(x) > 0.0)), "creepage values must be strictly increasing")
+        _require(x[-1] < MAX_CREEPAGE, f"creepage values must be below {MAX_CREEPAGE}, got {x[-1]!r}")
+        _require(bool(np.all((y >= 0.0) & (y <= 2.0))), "adhesion values must lie in [0, 2]")
+        _require(bool(np.any(y > 0.0)), "at least one adhesion value must be above 0")
+        if x[0] == 0.0:
+            _require(y[0] == 0.0, f"adhesion at zero creepage must be 0, got {y[0]!r}")
+        else:
+            x, y = np.concatenate([[0.0], x]), np.concatenate([[0.0], y])
+        _require(len(x) <= MAX_TABLE_KNOTS,
+                 f"a tabulated curve may have at most {MAX_TABLE_KNOTS} knots (a (0, 0) knot is added when the "
+                 f"first creepage is above 0), got {len(x)}")
+        derivatives = np.empty(len(x))
+        derivatives[:-1] = PchipInterpolator(x, y).c[2]  # c[2]: the first-order coefficient, d_k at knot k
+        derivatives[-1] = 0.0  # flat continuation beyond the last point with a continuous slope
+        _require(derivatives[0] > 0.0,
+                 "the interpolated curve must have a positive slope at zero creepage: the first points rise too "
+                 f"little or too convexly (initial slope {derivatives[0]:.4g})")
+        object.__setattr__(self, "knot_creepage", tuple(float(value) for value in x))
+        object.__setattr__(self, "knot_adhesion", tuple(float(value) for value in y))
+        object.__setattr__(self, "_table", np.concatenate([[float(len(x))], x, y, derivatives]))
+
+    @property
+    def family(self) -> int:
+        return FAMILY_TABULATED
+
+    def coefficients(self) -> np.ndarray:
+        return self._table.copy()
+
+    def _map(self, creepage: np.ndarray, slope: bool) -> np.ndarray:
+        values = np.asarray(creepage, dtype=np.float64)
+        return _tabulated_map(self._table, np.ascontiguousarray(values.ravel()), slope).reshape(values.shape)
+
+    def _secant(self, creepage: np.ndarray, speed: float) -> np.ndarray:
+        return self._map(creepage, False)
+
+    def _slope(self, creepage: np.ndarray, speed: float) -> np.ndarray:
+        return self._map(creepage, True)
+
+    def _peak(self, speed: float | None) -> tuple[float, float]:
+        # Each Hermite piece is monotone between its knots, so the maximum sits on the first highest knot
+        # (exact, where the grid search of the base class would land anywhere on the flat continuation).
+        best = int(np.argmax(self.knot_adhesion))
+        return self.knot_creepage[best], self.knot_adhesion[best]
+
+    def max_slope(self, speed: float | None = None) -> float:
+        # On each segment the slope is a quadratic in t: its extreme lies at an end or at its vertex.
+        n = len(self.knot_creepage)
+        x, y, d = self._table[1: n + 1], self._table[n + 1: 2 * n + 1], self._table[2 * n + 1:]
+        h = np.diff(x)
+        delta = np.diff(y) / h
+        # slope(t) = 6 t (1 - t) delta + d_k (1 - t)(1 - 3 t) + d_{k+1} t (3 t - 2) = a t^2 + b t + c
+        a = -6.0 * delta + 3.0 * d[:-1] + 3.0 * d[1:]
+        b = 6.0 * delta - 4.0 * d[:-1] - 2.0 * d[1:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vertex = np.where(a != 0.0, -b / (2.0 * a), 0.0)
+        vertex = np.clip(vertex, 0.0, 1.0)
+        at_vertex = (a * vertex + b) * vertex + d[:-1]
+        return float(max(np.abs(d).max(), np.abs(at_vertex).max()))
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -16,6 +16,11 @@ class ParameterError(WheelrailError, ValueError):
     """A physical parameter is impossible (negative mass, NaN, zero speed...). The message names the field."""
 
 
+class CurveFileError(ParameterError):
+    """A creep-curve file cannot be read or describes an invalid curve. The message names the file, the curve
+    (its index in the file's list and its name) and the problem."""
+
+
 class UnknownConditionError(WheelrailError, KeyError):
     """A rail-condition name is not in the catalogue. The message lists the valid names."""
 

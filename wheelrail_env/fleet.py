@@ -155,6 +155,7 @@ class StepSummary:
     speed: np.ndarray                # (B,) true forward speed at the end, m/s
     peak_adhesion: np.ndarray        # (B,) of the rail the interval ran on, at the current speed, -
     peak_creepage: np.ndarray        # (B,) creepage at that peak, -
+    upcoming_peak_adhesion: np.ndarray  # (B,) peak of the rail the next interval runs on (an oracle's view), -
     adhesion_class: np.ndarray       # (B,) int, class of peak_adhesion (config.thresholds)
     region: np.ndarray               # (B,) int, index into config.REGIONS
     condition: np.ndarray            # (B,) object, the rail condition's name
@@ -199,6 +200,7 @@ class StepSummary:
             "creepage": self.creepage.copy(),
             "max_creepage": self.max_creepage.copy(),
             "peak_creepage": self.peak_creepage.copy(),
+            "upcoming_peak_adhesion": self.upcoming_peak_adhesion.copy(),
             "adhesion_used": self.adhesion_used.copy(),
             "utilisation": np.abs(self.adhesion_used) / self.peak_adhesion,
             "residuals": self.residuals.copy(),
@@ -356,6 +358,7 @@ class WheelsetFleet:
         last.speed[b] = scenario.speed
         last.peak_adhesion[b] = peak_adhesion
         last.peak_creepage[b] = peak_creepage
+        last.upcoming_peak_adhesion[b] = peak_adhesion
         last.adhesion_class[b] = adhesion_class(peak_adhesion, self.config.thresholds)
         last.condition[b] = curve.name
         self.summary_curves[b] = curve
@@ -420,7 +423,9 @@ class WheelsetFleet:
         last_tick = self._demand.shape[1] - 1
         demand = self._demand[np.arange(self.batch_size), np.minimum(episode["tick"], last_tick)]
         self._summarise(signals, residuals, applied, measured, demand, multiplier.copy(), intervals)
-        self._next_patch()
+        self.last.upcoming_peak_adhesion[:] = self.last.peak_adhesion
+        for b in self._next_patch():
+            self.last.upcoming_peak_adhesion[b] = curve_peak(self.plant.curves[b], self.last.speed[b])[1]
         self._reschedule()
         return self.last
 
@@ -458,8 +463,9 @@ class WheelsetFleet:
         last.steps += intervals
         last.design_speed[:] = self._episode["design_speed"]
 
-    def _next_patch(self) -> None:
-        """Give the wheelsets that crossed into a new patch its rail condition, from the next interval on."""
+    def _next_patch(self) -> np.ndarray:
+        """Give the wheelsets that crossed into a new patch its rail condition, from the next interval on;
+        returns their indices."""
         patch = (self.plant.state[:, X, None] >= self._patch_starts).sum(axis=1) - 1
         moved = np.flatnonzero(patch != self._episode["patch"])
         if moved.size:
@@ -470,6 +476,7 @@ class WheelsetFleet:
             self._speed_dependent[moved] = [curve.speed_dependent for curve in curves]
             self._episode["patch"][moved] = patch[moved]
             self._episode["patch_seconds"][moved] = 0.0
+        return moved
 
     def _reschedule(self) -> None:
         """Redesign the bank of wheelsets whose measured speed left their design cell (gain scheduling)."""

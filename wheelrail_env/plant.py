@@ -33,7 +33,13 @@ import numpy as np
 from numba import njit
 
 from ._jit import FAST
-from .creep import CreepCurve, creep_curve, secant_kernel
+from .creep import (
+    FAMILY_TABULATED,
+    N_COEFFICIENTS,
+    CreepCurve,
+    creep_curve,
+    selected_secant,
+)
 from .errors import InputShapeError, ParameterError, SpeedRangeError
 from .params import MAX_SPEED, MIN_SPEED, PARAM_INDEX, WheelsetParams
 from .track import TrackProfile
@@ -104,12 +110,13 @@ def _inverse_inertias(p):
 
 
 @njit(cache=True, fastmath=FAST)
-def _rates(state, p, inverse, family, coefficients, torque, track_y):
+def _rates(state, p, inverse, family, coefficients, torque, track_y, kernel):
     """d(state)/dt of eqs. 1-9 (corrected, docs/model.md) for one wheelset, as a tuple in STATE_NAMES order.
 
     ``state`` is a 9-tuple, ``inverse`` is _inverse_inertias(p), ``track_y`` is y_t at the wheelset's
-    position. Also returns the recorded quantities (tractive force, creepage_left, creepage_right,
-    creepage_lateral).
+    position, ``kernel`` selects the creep formulas at compile time (None: the parametric families, an integer:
+    tabulated; see creep.selected_secant). Also returns the recorded quantities (tractive force,
+    creepage_left, creepage_right, creepage_lateral).
     """
     _, v, y, psi, y_dot, psi_dot, omega_l, omega_r, theta_s = state
     r_o = p[_R_O]
@@ -125,8 +132,8 @@ def _rates(state, p, inverse, family, coefficients, torque, track_y):
 
     # Combined creep law, eq. 4: F = N (mu/lambda) (lambda_x, -lambda_y) on each wheel.
     load = p[_N]
-    ratio_l = secant_kernel(family, coefficients, math.sqrt(creep_l * creep_l + creep_y * creep_y), v)
-    ratio_r = secant_kernel(family, coefficients, math.sqrt(creep_r * creep_r + creep_y * creep_y), v)
+    ratio_l = selected_secant(kernel, family, coefficients, math.sqrt(creep_l * creep_l + creep_y * creep_y), v)
+    ratio_r = selected_secant(kernel, family, coefficients, math.sqrt(creep_r * creep_r + creep_y * creep_y), v)
     force_xl = load * ratio_l * creep_l
     force_xr = load * ratio_r * creep_r
     force_y = -load * (ratio_l + ratio_r) * creep_y
@@ -179,66 +186,92 @@ def integrate(states, params, families, coefficients, torques, track_values, tra
     ceil(stiffness / v * dt / STABILITY_LIMIT) equal RK4 substeps (0 disables the split).
     Returns (status, step, wheelset): status 0 when all went well, 1 when a speed left
     [MIN_SPEED, MAX_SPEED], 2 when a state became non-finite; integration stops at the start of the
-    offending step, and later wheelsets are not advanced. The state stays in registers (a tuple) along each
-    wheelset's run; the step is written out in the loop body because a per-step helper measured ~10 % slower.
+    offending step, and later wheelsets are not advanced.
+
+    Each wheelset runs in :func:`_advance`, compiled once for the parametric families and once for tabulated
+    curves, so that the parametric families' code is exactly what it was before the tabulated family came
+    (one kernel with three branches compiles them differently, at the last bits).
     """
     n_steps = signals.shape[1]
     for b in range(states.shape[0]):
-        row = states[b]
-        state = (row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8])
-        p = params[b]
-        inverse = _inverse_inertias(p)
-        family = families[b]
-        coef = coefficients[b]
-        values = track_values[b]
-        count = track_counts[b]
-        inverse_spacing = track_inverse_spacing[b]
-        periodic = track_periodic[b]
-        status = _STATUS_OK
-        for k in range(n_steps):
-            if not (MIN_SPEED <= state[V] <= MAX_SPEED):
-                status = _STATUS_SPEED
-            elif not _all_finite(state):
-                status = _STATUS_NONFINITE
-            if status != _STATUS_OK:
-                for i in range(N_STATES):
-                    row[i] = state[i]
-                return status, k, b
-            torque = torques[k, b]
-            track_y = _track_at(values, count, inverse_spacing, periodic, state[X])
-            k1, recorded = _rates(state, p, inverse, family, coef, torque, track_y)
-            out = signals[b, k]
-            out[0] = state[PSI_DOT]
-            out[1] = k1[Y_DOT]
-            out[2] = state[OMEGA_L]
-            out[3] = state[OMEGA_R]
-            out[4] = recorded[0]
-            out[5] = state[V]
-            out[6] = recorded[1]
-            out[7] = recorded[2]
-            out[8] = recorded[3]
-            out[9] = track_y
-            out[10] = state[Y]
-            out[11] = state[PSI]
-            substeps = _substep_count(stiffness[b], state[V], time_step)
-            h = time_step / substeps
-            for substep in range(substeps):
-                if substep > 0:
-                    k1, _ = _rates(state, p, inverse, family, coef, torque,
-                                   _track_at(values, count, inverse_spacing, periodic, state[X]))
-                stage = _advanced(state, k1, 0.5 * h)
-                k2, _ = _rates(stage, p, inverse, family, coef, torque,
-                               _track_at(values, count, inverse_spacing, periodic, stage[X]))
-                stage = _advanced(state, k2, 0.5 * h)
-                k3, _ = _rates(stage, p, inverse, family, coef, torque,
-                               _track_at(values, count, inverse_spacing, periodic, stage[X]))
-                stage = _advanced(state, k3, h)
-                k4, _ = _rates(stage, p, inverse, family, coef, torque,
-                               _track_at(values, count, inverse_spacing, periodic, stage[X]))
-                state = _rk4_combined(state, k1, k2, k3, k4, h)
-        for i in range(N_STATES):
-            row[i] = state[i]
+        if families[b] == FAMILY_TABULATED:
+            status, done = _advance(states, params, families, coefficients, torques, track_values, track_counts,
+                                    track_inverse_spacing, track_periodic, time_step, stiffness, signals, b,
+                                    FAMILY_TABULATED)
+        else:
+            status, done = _advance(states, params, families, coefficients, torques, track_values, track_counts,
+                                    track_inverse_spacing, track_periodic, time_step, stiffness, signals, b,
+                                    None)
+        if status != _STATUS_OK:
+            return status, done, b
     return _STATUS_OK, n_steps, states.shape[0]
+
+
+@njit(cache=True, fastmath=FAST)
+def _advance(states, params, families, coefficients, torques, track_values, track_counts, track_inverse_spacing,
+             track_periodic, time_step, stiffness, signals, b, kernel):
+    """Wheelset ``b``'s run of :func:`integrate` with the creep formulas ``kernel`` selects (see _rates):
+    returns (status, step).
+
+    The state stays in registers (a tuple) along the run; the step is written out in the loop body because a
+    per-step helper measured ~10 % slower.
+    """
+    n_steps = signals.shape[1]
+    row = states[b]
+    state = (row[0], row[1], row[2], row[3], row[4], row[5], row[6], row[7], row[8])
+    p = params[b]
+    inverse = _inverse_inertias(p)
+    family = families[b]
+    coef = coefficients[b]
+    values = track_values[b]
+    count = track_counts[b]
+    inverse_spacing = track_inverse_spacing[b]
+    periodic = track_periodic[b]
+    status = _STATUS_OK
+    for k in range(n_steps):
+        if not (MIN_SPEED <= state[V] <= MAX_SPEED):
+            status = _STATUS_SPEED
+        elif not _all_finite(state):
+            status = _STATUS_NONFINITE
+        if status != _STATUS_OK:
+            for i in range(N_STATES):
+                row[i] = state[i]
+            return status, k
+        torque = torques[k, b]
+        track_y = _track_at(values, count, inverse_spacing, periodic, state[X])
+        k1, recorded = _rates(state, p, inverse, family, coef, torque, track_y, kernel)
+        out = signals[b, k]
+        out[0] = state[PSI_DOT]
+        out[1] = k1[Y_DOT]
+        out[2] = state[OMEGA_L]
+        out[3] = state[OMEGA_R]
+        out[4] = recorded[0]
+        out[5] = state[V]
+        out[6] = recorded[1]
+        out[7] = recorded[2]
+        out[8] = recorded[3]
+        out[9] = track_y
+        out[10] = state[Y]
+        out[11] = state[PSI]
+        substeps = _substep_count(stiffness[b], state[V], time_step)
+        h = time_step / substeps
+        for substep in range(substeps):
+            if substep > 0:
+                k1, _ = _rates(state, p, inverse, family, coef, torque,
+                               _track_at(values, count, inverse_spacing, periodic, state[X]), kernel)
+            stage = _advanced(state, k1, 0.5 * h)
+            k2, _ = _rates(stage, p, inverse, family, coef, torque,
+                           _track_at(values, count, inverse_spacing, periodic, stage[X]), kernel)
+            stage = _advanced(state, k2, 0.5 * h)
+            k3, _ = _rates(stage, p, inverse, family, coef, torque,
+                           _track_at(values, count, inverse_spacing, periodic, stage[X]), kernel)
+            stage = _advanced(state, k3, h)
+            k4, _ = _rates(stage, p, inverse, family, coef, torque,
+                           _track_at(values, count, inverse_spacing, periodic, stage[X]), kernel)
+            state = _rk4_combined(state, k1, k2, k3, k4, h)
+    for i in range(N_STATES):
+        row[i] = state[i]
+    return _STATUS_OK, n_steps
 
 
 @njit(cache=True, fastmath=FAST)
@@ -260,7 +293,10 @@ def _all_finite(state):
 def _rates_array(state, p, family, coefficients, torque, track_y):
     """_rates for a state given as an array, returned as an array (for Python callers)."""
     values = (state[0], state[1], state[2], state[3], state[4], state[5], state[6], state[7], state[8])
-    rates, _ = _rates(values, p, _inverse_inertias(p), family, coefficients, torque, track_y)
+    if family == FAMILY_TABULATED:
+        rates, _ = _rates(values, p, _inverse_inertias(p), family, coefficients, torque, track_y, FAMILY_TABULATED)
+    else:
+        rates, _ = _rates(values, p, _inverse_inertias(p), family, coefficients, torque, track_y, None)
     return np.array(rates)
 
 
@@ -284,7 +320,8 @@ def state_derivative(state: np.ndarray, params: WheelsetParams, curve: CreepCurv
 def stiffest_rate(params: WheelsetParams, curve: CreepCurve | str, speed: float) -> float:
     """Upper bound (1/s) on the magnitude of the plant's fastest real eigenvalue at ``speed`` (m/s).
 
-    Every creep derivative is at most g = N k0, k0 the curve's initial slope (its largest slope and secant).
+    Every creep derivative is at most g = N k0, k0 the curve's largest slope (``max_slope``, which bounds its
+    secant too: the initial slope for the parametric families, the steepest part of a tabulated curve).
     The longitudinal creepages of the two wheels relax through wheel spin, yaw and the vehicle's motion,
     d(lambda_xL, lambda_xR)/dt = -(g / v) M (lambda_xL, lambda_xR) with M's rows summing in absolute value to
     r_o^2 / I + 2 L_g^2 / I_w + 2 / M_v (Gershgorin), and the lateral creepage through lateral motion at
@@ -292,7 +329,7 @@ def stiffest_rate(params: WheelsetParams, curve: CreepCurve | str, speed: float)
     about 2,250 1/s, within 4 % of the numerical Jacobian's fastest eigenvalue (tests/test_plant.py).
     """
     curve = creep_curve(curve)
-    creep_stiffness = params.normal_load * curve.initial_slope(speed)
+    creep_stiffness = params.normal_load * curve.max_slope(speed)
     longitudinal = (params.wheel_radius**2 / min(params.wheel_inertia_left, params.wheel_inertia_right)
                     + 2.0 * params.half_gauge**2 / params.yaw_inertia + 2.0 / params.vehicle_mass)
     lateral = 2.0 / params.wheelset_mass
@@ -387,7 +424,7 @@ class WheelsetPlant:
         self._param_matrix = np.stack([p.as_array() for p in self.params])
         self._set_tracks(_as_batch(tracks if tracks is not None else _flat_track(), batch_size, "tracks"))
         self._families = np.zeros(batch_size, dtype=np.int64)
-        self._coefficients = np.zeros((batch_size, 6))
+        self._coefficients = np.zeros((batch_size, N_COEFFICIENTS))  # widened by set_conditions as needed
         self._stiffness = np.zeros(batch_size)
         self.set_conditions(conditions)
         self.state = np.zeros((batch_size, N_STATES))
@@ -409,12 +446,23 @@ class WheelsetPlant:
 
     def set_conditions(self, conditions: CreepCurve | str | Sequence[CreepCurve | str],
                        which: Sequence[int] | np.ndarray | None = None) -> None:
-        """Give wheelsets ``which`` (default all) new creep curves; the state is kept (a change of rail)."""
+        """Give wheelsets ``which`` (default all) new creep curves; the state is kept (a change of rail).
+
+        The coefficient table is as wide as the widest curve's vector (a tabulated curve's grows with its
+        knots): it is widened, zero-padded, when a wider curve arrives, and shorter vectors are zero-padded.
+        """
         indices = np.arange(self.batch_size) if which is None else np.asarray(which, dtype=np.int64)
         curves = [creep_curve(c) for c in _as_batch(conditions, len(indices), "conditions")]
-        for b, curve in zip(indices, curves):
+        vectors = [curve.coefficients() for curve in curves]
+        width = max((len(vector) for vector in vectors), default=0)
+        if width > self._coefficients.shape[1]:
+            grown = np.zeros((self.batch_size, width))
+            grown[:, : self._coefficients.shape[1]] = self._coefficients
+            self._coefficients = grown
+        for b, curve, vector in zip(indices, curves, vectors):
             self._families[b] = curve.family
-            self._coefficients[b] = curve.coefficients()
+            self._coefficients[b] = 0.0
+            self._coefficients[b, : len(vector)] = vector
             self._stiffness[b] = stiffest_rate(self.params[b], curve, 1.0)
         if which is None:
             self.curves = curves

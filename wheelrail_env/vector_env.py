@@ -135,6 +135,26 @@ class WheelRailVectorEnv(VectorEnv):
             infos[f"_{key}"] = answered
         return observations, rewards, terminated, truncated, infos
 
+    def start_episodes(self, rows: Sequence[int] | np.ndarray) -> tuple[np.ndarray, dict]:
+        """Begin new episodes now for sub-environments ``rows`` (indices or a boolean mask), from their own
+        generators, instead of at the next step: what libraries that reset in the same step need
+        (stable-baselines3's VecEnv, see agents/sb3_env.py). Returns every sub-environment's observation and
+        infos, as :meth:`reset` does."""
+        if not self._started:
+            raise gym.error.ResetNeeded("call reset() before start_episodes()")
+        indices = np.asarray(rows)
+        if indices.dtype == bool:
+            if indices.shape != (self.num_envs,):
+                raise InputShapeError(f"a row mask must have shape ({self.num_envs},), got {indices.shape}")
+            indices = np.flatnonzero(indices)
+        if indices.size and (not np.issubdtype(indices.dtype, np.integer) or indices.min() < 0
+                             or indices.max() >= self.num_envs):
+            raise InputShapeError(f"rows must be sub-environment indices in [0, {self.num_envs}), got {rows!r}")
+        for i in indices.reshape(-1):
+            self._fleet.start(int(i), self._rngs[i])
+            self._autoreset[i] = False
+        return self._observe()
+
     def _observe(self) -> tuple[np.ndarray, dict]:
         observations = build_observations(self._fleet.last, self.config, self._bounds, drive=self._drive)
         infos: dict[str, Any] = {}

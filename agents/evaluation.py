@@ -1,0 +1,210 @@
+"""Scoring agents on held-out rail conditions: the figures evaluate.py prints, plots and writes.
+
+Adhesion estimation (every agent answers the same recorded episodes, data.py):
+
+* accuracy, and accuracy on settled decisions (at least SETTLED_SECONDS on the current rail: the residual
+  window has forgotten the previous one);
+* macro-F1 over the classes that occur in the truth or the estimates; the confusion matrix (rows: true class,
+  columns: estimate);
+* unsafe over-estimates: the share of decisions whose estimate has more grip than the rail;
+* detection latency after a change of rail condition that changes the true class: the time from the first
+  decision on the new rail until the estimate is right and stays right for CONFIRM_SECONDS (or to the end of
+  the patch); median and 95th percentile over the changes detected, and the share detected before the
+  patch ended;
+* mean absolute error of the peak-adhesion estimate, for agents that regress it;
+* accuracy per rail condition.
+
+Traction control (every agent drives the same episodes: same seeds, same tracks, rails and demands):
+
+* adhesion utilisation: force delivered in the demanded direction over the best possible,
+  sum F / sum 2 N min(|demand|, mu_peak), per decision interval;
+* time beyond the peak creepage (share of the intervals whose mean traction creepage exceeds the rail's
+  peak creepage) and slip events (episodes ended by a wheel's creepage passing ``slip_limit``);
+* distance run (m), traction work (MJ, F v dt) and creep work (kJ, |F| |creepage| v dt: the frictional
+  energy at the contacts that wears wheel and rail), per episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from wheelrail_env.config import ADHESION_REFERENCE, EnvConfig, make_config
+from wheelrail_env.vector_env import TractionControlVectorEnv
+
+from .base import Agent
+from .data import Episodes
+
+#: Time on a rail after which a decision counts as settled, s (the residual window is 1 s).
+SETTLED_SECONDS = 1.5
+#: How long an estimate must stay right to count as a detection, s.
+CONFIRM_SECONDS = 0.5
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Adhesion estimation
+# ---------------------------------------------------------------------------------------------------------
+def run_estimator(agent: Agent, episodes: Episodes) -> tuple[np.ndarray, np.ndarray | None]:
+    """The agent's class estimates (E, T) on recorded episodes, fed decision by decision with
+    ``episode_start`` at the first, and its peak estimates (E, T) if it regresses them."""
+    agent.check_features(episodes.feature_names)
+    classes = np.empty((episodes.n_episodes, episodes.n_steps), dtype=np.int64)
+    peaks = np.empty(classes.shape) if agent.regresses_peak else None
+    for step in range(episodes.n_steps):
+        observation = episodes.observations[:, step]
+        classes[:, step] = agent.predict(observation, episode_start=np.full(episodes.n_episodes, step == 0))
+        if peaks is not None:
+            peaks[:, step] = agent.predict_peak(observation)
+    return classes, peaks
+
+
+def confusion_matrix(true: np.ndarray, predicted: np.ndarray, n_classes: int) -> np.ndarray:
+    """(n_classes, n_classes) counts: rows the true class, columns the estimate."""
+    return np.bincount(true.reshape(-1) * n_classes + predicted.reshape(-1),
+                       minlength=n_classes * n_classes).reshape(n_classes, n_classes)
+
+
+def macro_f1(confusion: np.ndarray) -> float:
+    """Mean F1 over the classes present in the truth or the estimates."""
+    true_positive = np.diag(confusion).astype(float)
+    present = (confusion.sum(axis=0) + confusion.sum(axis=1)) > 0
+    f1 = 2 * true_positive / np.maximum(confusion.sum(axis=0) + confusion.sum(axis=1), 1)
+    return float(f1[present].mean()) if present.any() else float("nan")
+
+
+def detection_latencies(estimates: np.ndarray, episodes: Episodes) -> tuple[np.ndarray, int]:
+    """(latencies of the detected class changes (s), number of class changes), see the module docstring."""
+    dt = episodes.decision_interval
+    confirm = max(int(round(CONFIRM_SECONDS / dt)), 1)
+    latencies, changes = [], 0
+    boundaries = episodes.changes()
+    for e in range(episodes.n_episodes):
+        starts = np.flatnonzero(boundaries[e])
+        ends = np.append(starts[1:], episodes.n_steps)
+        for start, end in zip(starts, ends):
+            truth = episodes.adhesion_class[e, start]
+            if truth == episodes.adhesion_class[e, start - 1]:
+                continue  # the same class on both sides: nothing to detect
+            changes += 1
+            right = estimates[e, start:end] == truth
+            for k in range(len(right)):
+                if right[k: k + confirm].all():
+                    latencies.append(k * dt)
+                    break
+    return np.array(latencies), changes
+
+
+def estimation_metrics(estimates: np.ndarray, peaks: np.ndarray | None, episodes: Episodes,
+                       n_classes: int) -> dict[str, Any]:
+    """Every estimation figure of the module docstring, JSON-ready."""
+    true = episodes.adhesion_class
+    correct = estimates == true
+    settled = episodes.seconds_on_patch >= SETTLED_SECONDS
+    confusion = confusion_matrix(true, estimates, n_classes)
+    latencies, changes = detection_latencies(estimates, episodes)
+    by_condition = {str(c): float(correct[episodes.condition == c].mean())
+                    for c in sorted(set(episodes.condition.reshape(-1).tolist()))}
+    return {
+        "decisions": int(true.size),
+        "accuracy": float(correct.mean()),
+        "settled_accuracy": float(correct[settled].mean()) if settled.any() else float("nan"),
+        "macro_f1": macro_f1(confusion),
+        "unsafe_overestimate_rate": float((estimates > true).mean()),
+        "confusion_matrix": confusion.tolist(),
+        "class_changes": changes,
+        "detected_share": float(len(latencies) / changes) if changes else float("nan"),
+        "latency_median_s": float(np.median(latencies)) if len(latencies) else float("nan"),
+        "latency_p95_s": float(np.percentile(latencies, 95)) if len(latencies) else float("nan"),
+        "peak_mae": float(np.abs(peaks - episodes.peak_adhesion).mean()) if peaks is not None else None,
+        "accuracy_by_condition": by_condition,
+    }
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Traction control
+# ---------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class TractionRun:
+    """What an agent did on each interval (E, T) of the episodes it drove; ``alive`` marks the intervals
+    run before the episode ended."""
+
+    alive: np.ndarray
+    delivered: np.ndarray     # adhesion delivered in the demanded direction, F / 2N, -
+    possible: np.ndarray      # best possible, min(|demand|, mu_peak), -
+    beyond_peak: np.ndarray   # bool, |creepage| > peak creepage
+    creepage: np.ndarray      # mean traction creepage, -
+    speed: np.ndarray         # m/s at the interval's end
+    peak_adhesion: np.ndarray
+    multiplier: np.ndarray    # the command applied, -
+    slip_event: np.ndarray    # (E,) bool, the episode ended on a slip/slide event
+    condition: np.ndarray     # (E, T) object
+    decision_interval: float
+
+
+def run_traction(agent: Agent, episodes: int, seed: int, config: EnvConfig | None = None,
+                 progress: Callable[[int], None] | None = None) -> TractionRun:
+    """Drive ``episodes`` TractionControl episodes of ``config`` (seeds ``seed + i``) with the agent, one step of
+    all episodes at a time; ``progress(1)`` after each step."""
+    config = make_config(config)
+    env = TractionControlVectorEnv(episodes, config=config)
+    agent.check_features(env.feature_names)
+    steps = config.max_steps
+    shape = (episodes, steps)
+    record = {name: np.zeros(shape) for name in ("delivered", "possible", "creepage", "speed", "peak_adhesion",
+                                                 "multiplier")}
+    alive = np.zeros(shape, dtype=bool)
+    beyond = np.zeros(shape, dtype=bool)
+    condition = np.full(shape, "", dtype=object)
+    slip = np.zeros(episodes, dtype=bool)
+    running = np.ones(episodes, dtype=bool)
+    direction = 1.0 if config.mode == "traction" else -1.0
+    demand_column = env.feature_names.index("demand_ratio")
+    observation, info = env.reset(seed=seed)
+    for step in range(steps):
+        action = agent.predict(observation, episode_start=np.full(episodes, step == 0), info=info)
+        demand = np.abs(observation[:, demand_column]) * ADHESION_REFERENCE
+        observation, _, terminated, truncated, info = env.step(action)
+        alive[:, step] = running
+        record["delivered"][:, step] = direction * info["adhesion_used"]
+        record["possible"][:, step] = np.minimum(demand, info["peak_adhesion"])
+        record["creepage"][:, step] = info["creepage"]
+        record["speed"][:, step] = info["speed"]
+        record["peak_adhesion"][:, step] = info["peak_adhesion"]
+        record["multiplier"][:, step] = (np.clip(np.asarray(action).reshape(-1), -1, 1) + 1) / 2
+        beyond[:, step] = np.abs(info["creepage"]) > info["peak_creepage"]
+        condition[:, step] = info["condition"]
+        slip |= running & terminated
+        running &= ~(terminated | truncated)
+        if progress:
+            progress(1)
+        if not running.any():
+            break
+    return TractionRun(alive=alive, beyond_peak=beyond, slip_event=slip, condition=condition,
+                       decision_interval=config.decision_interval, **record)
+
+
+def traction_metrics(run: TractionRun, config: EnvConfig | None = None) -> dict[str, Any]:
+    """Every traction figure of the module docstring, JSON-ready (per-episode figures are means)."""
+    config = make_config(config)
+    alive, dt = run.alive, run.decision_interval
+    force = 2.0 * config.params.normal_load * run.delivered          # N, in the demanded direction
+    distance = run.speed * dt
+    by_condition = {}
+    for c in sorted(set(run.condition[alive].tolist())):
+        mask = alive & (run.condition == c)
+        by_condition[str(c)] = float(run.delivered[mask].sum() / max(run.possible[mask].sum(), 1e-12))
+    return {
+        "episodes": int(len(run.slip_event)),
+        "simulated_seconds": float(alive.sum() * dt),
+        "utilisation": float(run.delivered[alive].sum() / max(run.possible[alive].sum(), 1e-12)),
+        "beyond_peak_share": float(run.beyond_peak[alive].mean()),
+        "slip_events": int(run.slip_event.sum()),
+        "slip_events_per_hour": float(run.slip_event.sum() / max(alive.sum() * dt / 3600.0, 1e-12)),
+        "mean_command": float(run.multiplier[alive].mean()),
+        "distance_m": float((distance * alive).sum() / len(alive)),
+        "traction_work_MJ": float((force * distance * alive).sum() / len(alive) / 1e6),
+        "creep_work_kJ": float((np.abs(force * run.creepage) * distance * alive).sum() / len(alive) / 1e3),
+        "utilisation_by_condition": by_condition,
+    }

@@ -1,0 +1,200 @@
+"""Training any agent kind into a run folder: what train.py runs.
+
+A run folder holds the agent (agent.json and its model files, loadable with :func:`agents.load_agent`),
+``train_config.json`` (kind, seed, budget, environment options, package versions), the training curve as
+``curve.csv`` and ``curve.png`` and ``metrics.json``, the agent's figures on validation episodes: training
+conditions, seeds apart from training's (VALIDATION_SEED). The held-out conditions are never touched here.
+
+Budgets (defaults fit in a few minutes each on 2 cores, see docs/agents.md for the measured times):
+
+* threshold, classifier: ``episodes`` recorded training episodes (30 s each), ``validation_episodes`` more;
+  the threshold classifier's curve is its validation accuracy as it is calibrated on more and more of them,
+  the classifier's one row per epoch;
+* ppo, dqn, ppo-wsp: ``timesteps`` decisions, validated and checkpointed every ``eval_every``;
+* the WSP baselines are rules: their folder is written and validated, nothing is trained.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import platform
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from wheelrail_env.adhesion_env import class_names
+from wheelrail_env.config import make_config
+from wheelrail_env.observation import observation_names
+
+from . import AGENTS
+from .base import Agent, AgentError
+from .classifier import ClassifierConfig, TorchClassifier
+from .data import Episodes, record_episodes
+from .evaluation import estimation_metrics, run_estimator, run_traction, traction_metrics
+from .policies import VALIDATION_SEED, SB3Policy
+from .threshold import ThresholdClassifier
+from .wsp import ReactiveWSP
+
+#: Default recorded episodes of the supervised agents.
+TRAIN_EPISODES = 1024
+VALIDATION_EPISODES = 256
+#: Episodes the traction baselines are validated on.
+TRACTION_VALIDATION_EPISODES = 64
+
+
+def _record(episodes: int, seed: int, workers: int, label: str, options: dict[str, Any]) -> Episodes:
+    with tqdm(total=episodes, desc=f"recording {label} episodes", unit="episode") as bar:
+        return record_episodes(episodes=episodes, envs=min(256, episodes), seed=seed, workers=workers,
+                               progress=bar.update, **options)
+
+
+def _estimation_figures(agent: Agent, validation: Episodes, n_classes: int) -> dict[str, Any]:
+    estimates, peaks = run_estimator(agent, validation)
+    return estimation_metrics(estimates, peaks, validation, n_classes)
+
+
+def _train_threshold(seed: int, episodes: int, validation_episodes: int, workers: int, options: dict[str, Any]
+                     ) -> tuple[Agent, list[dict[str, float]], dict[str, Any]]:
+    config = make_config(**options)
+    train = _record(episodes, seed * 100_003, workers, "training", options)
+    validation = _record(validation_episodes, VALIDATION_SEED + seed, workers, "validation", options)
+    curve = []
+    sizes = sorted({max(1, train.n_episodes >> k) for k in range(6)})
+    for size in tqdm(sizes, desc="calibrating", unit="subset"):
+        agent = ThresholdClassifier.calibrate(train.head(size), config, class_names(config))
+        figures = _estimation_figures(agent, validation, config.n_classes)
+        curve.append({"training_episodes": size, "validation_accuracy": figures["accuracy"],
+                      "validation_unsafe_overestimate_rate": figures["unsafe_overestimate_rate"]})
+    return agent, curve, figures
+
+
+def _train_classifier(seed: int, episodes: int, validation_episodes: int, workers: int, options: dict[str, Any],
+                      epochs: int | None) -> tuple[Agent, list[dict[str, float]], dict[str, Any]]:
+    config = make_config(**options)
+    train = _record(episodes, seed * 100_003, workers, "training", options)
+    validation = _record(validation_episodes, VALIDATION_SEED + seed, workers, "validation", options)
+    settings = ClassifierConfig() if epochs is None else replace(ClassifierConfig(), epochs=epochs)
+    agent = TorchClassifier(train.feature_names, settings, n_classes=config.n_classes,
+                            class_names=class_names(config))
+    with tqdm(total=settings.epochs, desc="training classifier", unit="epoch") as bar:
+        def report(row: dict[str, float]) -> None:
+            bar.update(1)
+            bar.set_postfix(accuracy=f"{row['validation_accuracy']:.3f}")
+        curve = agent.fit(train, validation, seed=seed, on_epoch=report)
+    return agent, curve, _estimation_figures(agent, validation, config.n_classes)
+
+
+def _train_policy(cls: type[SB3Policy], seed: int, out: Path, workers: int, timesteps: int | None,
+                  options: dict[str, Any]) -> tuple[Agent, list[dict[str, float]], dict[str, Any]]:
+    config = cls.defaults
+    config = replace(config, env_options={**config.env_options, **options},
+                     timesteps=timesteps if timesteps is not None else config.timesteps)
+    if timesteps is not None:
+        config = replace(config, eval_every=min(config.eval_every, max(timesteps // 2, 1)))
+    with tqdm(total=config.timesteps, desc=f"training {cls.kind}", unit="step") as bar:
+        agent, curve = cls.train(seed=seed, out=out, config=config, workers=workers, progress=bar.update)
+    return agent, curve, _validate(agent, seed, options)
+
+
+def _validate(agent: Agent, seed: int, options: dict[str, Any]) -> dict[str, Any]:
+    """The agent's figures on validation episodes of the training conditions."""
+    if agent.task == "adhesion":
+        config = make_config(**options)
+        validation = _record(VALIDATION_EPISODES, VALIDATION_SEED + seed, 1, "validation", options)
+        return _estimation_figures(agent, validation, config.n_classes)
+    config = make_config(**{**getattr(agent, "env_options", {}), **options})
+    run = run_traction(agent, TRACTION_VALIDATION_EPISODES, VALIDATION_SEED + seed, config)
+    return traction_metrics(run, config)
+
+
+def build_baseline(kind: str, options: dict[str, Any] | None = None) -> Agent:
+    """A WSP baseline for TractionControl with ``options`` (its features; the reactive rule's decision rate)."""
+    config = make_config(**(options or {}))
+    names = observation_names(config, drive=True)
+    if kind == ReactiveWSP.kind:
+        return ReactiveWSP(names, config.slip_threshold, config.slip_cut, config.slip_recovery,
+                           config.decision_interval)
+    return AGENTS[kind](names)
+
+
+def train_agent(kind: str, out: str | Path, seed: int = 0, workers: int = 1, episodes: int | None = None,
+                validation_episodes: int | None = None, timesteps: int | None = None, epochs: int | None = None,
+                env_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Train (or, for a baseline, build) an agent of ``kind`` into the run folder ``out``; returns its
+    validation figures (also in ``out/metrics.json``)."""
+    if kind not in AGENTS:
+        raise AgentError(f"unknown agent kind {kind!r}; choose one of {', '.join(AGENTS)}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    single_thread()
+    options = dict(env_options or {})
+    make_config(**options)  # a bad option fails here, before any work
+    episodes = TRAIN_EPISODES if episodes is None else episodes
+    validation_episodes = VALIDATION_EPISODES if validation_episodes is None else validation_episodes
+    started = time.perf_counter()
+    cls = AGENTS[kind]
+    if kind == ThresholdClassifier.kind:
+        agent, curve, figures = _train_threshold(seed, episodes, validation_episodes, workers, options)
+    elif kind == TorchClassifier.kind:
+        agent, curve, figures = _train_classifier(seed, episodes, validation_episodes, workers, options, epochs)
+    elif issubclass(cls, SB3Policy):
+        agent, curve, figures = _train_policy(cls, seed, out, workers, timesteps, options)
+    else:
+        agent, curve = build_baseline(kind, options), []
+        figures = _validate(agent, seed, options)
+    seconds = time.perf_counter() - started
+    agent.save(out)
+    budget = {"episodes": episodes, "validation_episodes": validation_episodes, "timesteps": timesteps,
+              "epochs": epochs, "workers": workers}
+    record = {"kind": kind, "task": agent.task, "seed": seed, "budget": budget, "env_options": jsonable(options),
+              "training_seconds": seconds, "machine": platform.processor() or platform.machine(),
+              "python": platform.python_version()}
+    if isinstance(agent, SB3Policy):
+        record["policy"] = jsonable(asdict(type(agent).defaults))
+    (out / "train_config.json").write_text(json.dumps(record, indent=2) + "\n")
+    write_curve(curve, out)
+    metrics = {"kind": kind, "training_seconds": seconds, "validation": figures}
+    (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
+    return metrics
+
+
+def single_thread() -> None:
+    """One torch thread: these networks are small, so a second thread saves little, while two processes each
+    running two threads on a 2-core machine crawl (observed: a classifier run that takes about a minute alone
+    had not finished after twelve beside a PPO run)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def write_curve(curve: list[dict[str, float]], out: Path) -> None:
+    """curve.csv and curve.png of a training curve (nothing for an empty one)."""
+    if not curve:
+        return
+    with open(out / "curve.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(curve[0]))
+        writer.writeheader()
+        writer.writerows(curve)
+    from .plots import plot_curve
+
+    plot_curve(curve, out / "curve.png")
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars, tuples and NaN made JSON-safe (NaN becomes null)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)

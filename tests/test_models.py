@@ -1,0 +1,30 @@
+"""models/: the small agents shipped in the repository load and decide on today's environments."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import load_agent
+from wheelrail_env.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
+
+MODELS = sorted(p for p in (Path(__file__).resolve().parents[1] / "models").glob("*") if (p / "agent.json").exists())
+
+
+def test_every_trained_kind_is_shipped():
+    assert {p.name for p in MODELS} >= {"threshold", "classifier", "ppo", "dqn", "ppo-wsp"}
+
+
+@pytest.mark.parametrize("folder", MODELS, ids=lambda p: p.name)
+def test_shipped_agent_decides_on_the_environment(folder):
+    agent = load_agent(folder)
+    env = (AdhesionEstimationVectorEnv if agent.task == "adhesion" else TractionControlVectorEnv)(
+        2, episode_seconds=0.3)
+    agent.check_features(env.feature_names)
+    observation, info = env.reset(seed=0)
+    for step in range(3):
+        action = agent.predict(observation, episode_start=np.full(2, step == 0), info=info)
+        observation, _, _, _, info = env.step(action)
+    assert env.action_space.contains(np.asarray(action, dtype=env.action_space.dtype))

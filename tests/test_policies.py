@@ -1,0 +1,86 @@
+"""agents/policies.py: stable-baselines3 policies train for a few steps, predict, and round-trip exactly."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from agents import load_agent
+from agents.policies import DQNEstimator, PPOEstimator, PPOTraction
+
+SHORT = {"episode_seconds": 1.0}
+
+
+def _tiny(cls):
+    hyper = dict(cls.defaults.hyperparameters)
+    if cls.algorithm == "ppo":
+        hyper.update(n_steps=16, batch_size=32, n_epochs=1)
+    else:
+        hyper.update(learning_starts=16, buffer_size=1000, batch_size=16, target_update_interval=50)
+    return replace(cls.defaults, timesteps=128, n_envs=4, eval_every=64, eval_episodes=2, hyperparameters=hyper,
+                   env_options=SHORT)
+
+
+@pytest.fixture(scope="module", params=[PPOEstimator, DQNEstimator, PPOTraction], ids=lambda c: c.kind)
+def trained(request, tmp_path_factory):
+    cls = request.param
+    out = tmp_path_factory.mktemp(cls.kind)
+    policy, curve = cls.train(seed=0, out=out, config=_tiny(cls))
+    return policy, curve, out
+
+
+def _observations(policy, rows=3, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(0.0, 1.0, (rows, policy.n_features)).astype(np.float32)
+
+
+def test_training_records_validations(trained):
+    _, curve, _ = trained
+    assert curve and {"timesteps", "validation_reward"} <= set(curve[0])
+
+
+def test_training_writes_checkpoints(trained):
+    _, _, out = trained
+    assert list((out / "checkpoints").glob("*.zip"))
+
+
+def test_predictions_have_the_task_shape(trained):
+    policy, _, _ = trained
+    actions = policy.predict(_observations(policy), episode_start=True)
+    if policy.task == "adhesion":
+        assert actions.shape == (3,) and actions.dtype == np.int64 and np.all((actions >= 0) & (actions < 4))
+    else:
+        assert actions.shape == (3, 1) and np.all(np.abs(actions) <= 1)
+
+
+def test_save_load_gives_identical_predictions(trained, tmp_path):
+    policy, _, _ = trained
+    policy.save(tmp_path)
+    loaded = load_agent(tmp_path)
+    for step in range(4):
+        observation = _observations(policy, seed=step)
+        np.testing.assert_array_equal(policy.predict(observation, episode_start=step == 0),
+                                      loaded.predict(observation, episode_start=step == 0))
+
+
+def test_history_is_cleared_at_an_episode_start(trained):
+    policy, _, _ = trained
+    fresh = _observations(policy, seed=9)
+    policy.predict(_observations(policy, seed=1), episode_start=True)
+    after_history = policy.predict(fresh, episode_start=True)
+    policy.predict(_observations(policy, seed=2), episode_start=True)
+    np.testing.assert_array_equal(policy.predict(fresh, episode_start=True), after_history)
+
+
+def test_stack_matches_stable_baselines_frame_stack(trained):
+    policy, _, _ = trained
+    first, second = _observations(policy, seed=1), _observations(policy, seed=2)
+    policy.predict(first, episode_start=True)
+    policy.predict(second)
+    stacked = policy._stack
+    n = policy.n_features
+    np.testing.assert_array_equal(stacked[:, -n:], second)
+    np.testing.assert_array_equal(stacked[:, -2 * n:-n], first)
+    assert np.all(stacked[:, : -2 * n] == 0.0)

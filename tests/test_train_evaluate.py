@@ -1,0 +1,105 @@
+"""train.py and evaluate.py end to end, on tiny budgets, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["--episodes", "4", "--validation-episodes", "2", "--timesteps", "64", "--epochs", "1",
+        "--option", "episode_seconds=1.0"]
+
+
+def _run(script: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / script), *args], capture_output=True, text=True, cwd=ROOT,
+                          timeout=600)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("runs")
+    for kind in ("threshold", "classifier", "ppo-wsp"):
+        completed = _run("train.py", "--agent", kind, "--out", str(base / kind), *TINY)
+        assert completed.returncode == 0, completed.stderr[-2000:]
+    return base
+
+
+def test_train_writes_a_complete_run_folder(runs):
+    for name in ("agent.json", "model.pt", "train_config.json", "curve.csv", "curve.png", "metrics.json"):
+        assert (runs / "classifier" / name).exists(), name
+
+
+def test_train_records_validation_figures(runs):
+    metrics = json.loads((runs / "threshold" / "metrics.json").read_text())
+    assert 0.0 <= metrics["validation"]["accuracy"] <= 1.0
+
+
+def test_train_help_lists_every_agent():
+    completed = _run("train.py", "--help")
+    assert completed.returncode == 0
+    for kind in ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "reactive-wsp", "oracle-wsp"):
+        assert kind in completed.stdout
+
+
+def test_train_rejects_an_unknown_environment_option(tmp_path):
+    completed = _run("train.py", "--agent", "threshold", "--out", str(tmp_path), "--option", "windw=1")
+    assert completed.returncode == 2 and "windw" in completed.stderr
+
+
+def test_evaluate_runs_end_to_end_on_given_runs(runs, tmp_path):
+    out = tmp_path / "evaluation"
+    completed = _run("evaluate.py", "--runs", str(runs / "threshold"), str(runs / "classifier"),
+                     str(runs / "ppo-wsp"), "--episodes", "3", "--seconds", "2", "--out", str(out))
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["estimation"]) == {"threshold", "classifier"}
+    assert set(results["traction"]) == {"ppo-wsp", "full-torque", "reactive-wsp", "oracle-wsp"}
+    for name in ("confusion.png", "timeline.png", "traction.png", "estimation.csv", "traction.csv"):
+        assert (out / name).exists(), name
+    assert "| threshold |" in completed.stdout and "| reactive-wsp |" in completed.stdout
+
+
+def test_evaluate_accepts_a_user_curve_file(runs, tmp_path):
+    out = tmp_path / "curves"
+    completed = _run("evaluate.py", "--runs", str(runs / "threshold"), "--no-baselines", "--episodes", "2",
+                     "--seconds", "1", "--curves", str(ROOT / "examples" / "curves.json"), "--out", str(out))
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    results = json.loads((out / "results.json").read_text())
+    curves = {c["name"]: c for c in results["heldout_curves"]}
+    assert set(curves) == {"twin-disc-wet", "polach-greasy", "oxide-paste", "dry-high"}
+    assert curves["oxide-paste"]["class"] == 1 and curves["dry-high"]["class"] == 3
+
+
+def test_evaluate_rejects_a_malformed_curve_file(runs, tmp_path):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps([{"name": "bad", "creep": [0.01, 0.005], "adhesion": [0.1, 0.2]}]))
+    completed = _run("evaluate.py", "--runs", str(runs / "threshold"), "--curves", str(path), "--out",
+                     str(tmp_path / "x"))
+    assert completed.returncode == 2
+    assert "bad" in completed.stderr and "increasing" in completed.stderr
+
+
+def test_evaluate_rejects_a_curve_the_agents_trained_on(runs, tmp_path):
+    path = tmp_path / "seen.json"
+    path.write_text(json.dumps([{"name": "C_A", "model": "exponential-peak", "params": {
+        "peak_adhesion": 0.4, "peak_creepage": 0.01, "fall_ratio": 0.5, "fall_rate": 10.0}}]))
+    completed = _run("evaluate.py", "--runs", str(runs / "threshold"), "--curves", str(path), "--out",
+                     str(tmp_path / "x"))
+    assert completed.returncode == 2 and "C_A" in completed.stderr
+
+
+def test_evaluate_rejects_a_folder_without_an_agent(tmp_path):
+    completed = _run("evaluate.py", "--runs", str(tmp_path), "--out", str(tmp_path / "x"))
+    assert completed.returncode == 2 and "agent.json" in completed.stderr
+
+
+def test_evaluate_with_no_runs_takes_the_shipped_models(tmp_path):
+    completed = _run("evaluate.py", "--episodes", "2", "--seconds", "1", "--out", str(tmp_path))
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert {"threshold", "classifier", "ppo", "dqn"} <= set(results["estimation"])
+    assert "ppo-wsp" in results["traction"]
