@@ -149,31 +149,33 @@ def _format(value: Any, digits: int = 3) -> str:
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
+def _table(columns: list[str], rows: list[list[str]]) -> str:
+    """A markdown table."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
 def print_tables(curves: list[dict], estimation: dict[str, Any], traction: dict[str, Any], names: tuple) -> None:
     print("\nheld-out curves: " + ", ".join(f"{c['name']} (peak {c['peak_adhesion']:.3f}, class "
                                              f"'{names[c['class']]}')" for c in curves))
     if estimation:
-        print("\n| estimation agent | accuracy | settled | macro-F1 | unsafe over-est. | latency median (s) "
-              "| latency p95 (s) | detected | peak MAE |")
-        print("|---|---|---|---|---|---|---|---|---|")
-        for name, r in estimation.items():
-            print(f"| {name} | {_format(r['accuracy'])} | {_format(r['settled_accuracy'])} | {_format(r['macro_f1'])} "
-                  f"| {_format(r['unsafe_overestimate_rate'])} | {_format(r['latency_median_s'], 1)} "
-                  f"| {_format(r['latency_p95_s'], 1)} | {_format(r['detected_share'], 2)} "
-                  f"| {_format(r['peak_mae'])} |")
+        columns = ["estimation agent", "accuracy", "settled", "macro-F1", "unsafe over-est.", "latency median (s)",
+                   "latency p95 (s)", "detected", "peak MAE"]
+        rows = [[name, _format(r["accuracy"]), _format(r["settled_accuracy"]), _format(r["macro_f1"]),
+                 _format(r["unsafe_overestimate_rate"]), _format(r["latency_median_s"], 1),
+                 _format(r["latency_p95_s"], 1), _format(r["detected_share"], 2), _format(r["peak_mae"])]
+                for name, r in estimation.items()]
+        print("\n" + _table(columns, rows))
         conditions = list(next(iter(estimation.values()))["accuracy_by_condition"])
-        print("\n| accuracy by curve | " + " | ".join(conditions) + " |")
-        print("|---|" + "---|" * len(conditions))
-        for name, r in estimation.items():
-            print(f"| {name} | " + " | ".join(_format(r["accuracy_by_condition"][c]) for c in conditions) + " |")
+        rows = [[name, *(_format(r["accuracy_by_condition"][c]) for c in conditions)] for name, r in estimation.items()]
+        print("\n" + _table(["accuracy by curve", *conditions], rows))
     if traction:
-        print("\n| traction agent | utilisation | beyond peak | slip events | distance (m) | traction work (MJ) "
-              "| creep work (kJ) | mean command |")
-        print("|---|---|---|---|---|---|---|---|")
-        for name, r in traction.items():
-            print(f"| {name} | {_format(r['utilisation'])} | {_format(r['beyond_peak_share'])} | {r['slip_events']} "
-                  f"| {_format(r['distance_m'], 0)} | {_format(r['traction_work_MJ'], 2)} "
-                  f"| {_format(r['creep_work_kJ'], 1)} | {_format(r['mean_command'], 2)} |")
+        columns = ["traction agent", "utilisation", "beyond peak", "slip events", "distance (m)", "traction work (MJ)",
+                   "creep work (kJ)", "mean command"]
+        rows = [[name, _format(r["utilisation"]), _format(r["beyond_peak_share"]), str(r["slip_events"]),
+                 _format(r["distance_m"], 0), _format(r["traction_work_MJ"], 2), _format(r["creep_work_kJ"], 1),
+                 _format(r["mean_command"], 2)] for name, r in traction.items()]
+        print("\n" + _table(columns, rows))
 
 
 def _write_csv(results: dict[str, Any], path: Path) -> None:
