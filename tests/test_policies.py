@@ -84,3 +84,8 @@ def test_stack_matches_stable_baselines_frame_stack(trained):
     np.testing.assert_array_equal(stacked[:, -n:], second)
     np.testing.assert_array_equal(stacked[:, -2 * n:-n], first)
     assert np.all(stacked[:, : -2 * n] == 0.0)
+
+
+def test_worker_processes_train_a_policy_too(tmp_path):
+    policy, curve = PPOTraction.train(seed=0, config=_tiny(PPOTraction), workers=2)
+    assert curve and policy.predict(_observations(policy), episode_start=True).shape == (3, 1)
