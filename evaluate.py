@@ -204,20 +204,18 @@ def main(argv: list[str] | None = None) -> int:
         agents = load_agents(args.runs, args.models, not args.no_baselines)
         if not agents:
             raise WheelrailError(f"no agent to evaluate: {args.models} holds none and no --runs were given")
-        estimation_config = make_config(**options)
-        traction_config = make_config(**options)
+        config = make_config(**options)  # both tasks run the same held-out rails
         args.out.mkdir(parents=True, exist_ok=True)
         by_task = {task: {n: a for n, a in agents.items() if a.task == task} for task in ("adhesion", "traction")}
-        estimation = evaluate_estimation(by_task["adhesion"], estimation_config, args.episodes, args.seed,
+        estimation = evaluate_estimation(by_task["adhesion"], config, args.episodes, args.seed,
                                          args.workers, args.out) if by_task["adhesion"] else {}
-        traction = evaluate_traction(by_task["traction"], traction_config, args.episodes, args.seed,
+        traction = evaluate_traction(by_task["traction"], config, args.episodes, args.seed,
                                      args.out) if by_task["traction"] else {}
     except (WheelrailError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    names = class_names(estimation_config)
-    curves = curve_table(estimation_config.conditions,
-                         estimation_config.thresholds)
+    names = class_names(config)
+    curves = curve_table(config.conditions, config.thresholds)
     print_tables(curves, estimation, traction, names)
     settings = {"episodes": args.episodes, "seconds": args.seconds, "seed": args.seed,
                 "curves": str(args.curves) if args.curves else "C_E, C_F, C_G, C_H",

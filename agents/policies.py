@@ -17,7 +17,7 @@ checkpoint is written as often.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Mapping
 
@@ -255,4 +255,4 @@ def with_budget(config: PolicyConfig, timesteps: int | None = None, n_envs: int 
     return replace(config, **changes)
 
 
-__all__ = ["SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction", "PolicyConfig", "with_budget", "asdict"]
+__all__ = ["SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction", "PolicyConfig", "with_budget"]
