@@ -13,7 +13,7 @@ With no arguments it loads every agent shipped in models/ (small models that `py
 Prints the tables and writes results.json, estimation.csv, traction.csv, confusion.png, timeline.png and
 traction.png in --out. --curves FILE.json takes a list of curves, each tabulated
 {"name": ..., "creep": [...], "adhesion": [...]} or parametric {"name": ..., "model": "polach" |
-"exponential" | "exponential-peak", "params": {...}} (wheelrail_env/curve_file.py); a curve's true class
+"exponential" | "exponential-peak", "params": {...}} (wheelrail_env/physics/curve_file.py); a curve's true class
 follows from its peak adhesion.
 
 `python evaluate.py --paper` instead regenerates the seed paper's Figures 6-9 and Table 1 (the same as
@@ -37,11 +37,10 @@ from agents.data import record_episodes
 from agents.evaluation import confidence_metrics, estimation_metrics, run_estimator, run_traction, traction_metrics
 from agents.training import build_baseline, jsonable, single_thread
 from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
-from wheelrail_env.adhesion_env import class_names
-from wheelrail_env.config import adhesion_class, make_config
-from wheelrail_env.curve_file import curve_to_json, load_curves
+from wheelrail_env.envs.adhesion_env import class_names
+from wheelrail_env.envs.config import adhesion_class, make_config
 from wheelrail_env.errors import WheelrailError
-from wheelrail_env.fleet import curve_peak
+from wheelrail_env.physics.curve_file import curve_to_json, load_curves
 
 ROOT = Path(__file__).resolve().parent
 #: Where the shipped models live; `python train.py --agent all --out models` rebuilds them.
@@ -70,7 +69,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _paper(argv: list[str]) -> int:
-    from wheelrail_env.cli import add_paper_arguments, run_paper
+    from wheelrail_env.tools.cli import add_paper_arguments, run_paper
 
     parser = argparse.ArgumentParser(prog="evaluate.py --paper",
                                      description="Regenerate the seed paper's Figures 6-9 and Table 1.")
@@ -105,7 +104,7 @@ def curve_table(conditions: tuple, thresholds: tuple[float, ...]) -> list[dict[s
     """Name, peak adhesion and creepage, and true class of each held-out curve."""
     rows = []
     for curve in conditions:
-        creepage, peak = curve_peak(curve, REPORT_SPEED)
+        creepage, peak = curve.peak_on_grid(REPORT_SPEED)
         rows.append({"name": curve.name, "peak_adhesion": peak, "peak_creepage": creepage,
                      "class": int(adhesion_class(peak, thresholds)), "definition": curve_to_json(curve)})
     return rows

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from wheelrail_env.observation import RESIDUAL_NAMES
+from wheelrail_env.envs.observation import RESIDUAL_NAMES
 
 from .base import Agent, AgentError, as_batch, episode_mask
 from .data import Episodes

@@ -16,9 +16,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from wheelrail_env.config import EnvConfig, make_config
-from wheelrail_env.observation import observation_names
-from wheelrail_env.vector_env import AdhesionEstimationVectorEnv
+from wheelrail_env.envs.config import EnvConfig, make_config
+from wheelrail_env.envs.observation import observation_names
+from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv
 
 #: info keys kept for each decision.
 TRUTH_KEYS = ("adhesion_class", "peak_adhesion", "region_index", "seconds_on_patch", "condition", "speed", "time")

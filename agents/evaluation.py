@@ -33,8 +33,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from wheelrail_env.config import ADHESION_REFERENCE, EnvConfig, make_config
-from wheelrail_env.vector_env import TractionControlVectorEnv
+from wheelrail_env.envs.config import ADHESION_REFERENCE, EnvConfig, make_config
+from wheelrail_env.envs.vector_env import TractionControlVectorEnv
 
 from .base import Agent
 from .data import Episodes

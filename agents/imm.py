@@ -1,4 +1,4 @@
-"""The IMM agent: adhesion from the IMM's model probabilities (wheelrail_env/imm.py), by Bayes' rule.
+"""The IMM agent: adhesion from the IMM's model probabilities (wheelrail_env/estimation/imm.py), by Bayes' rule.
 
 The environment, made with ``imm=True``, runs the interacting multiple-model estimator over the bank's four
 models and puts each model's probability in ``info["model_probabilities"]``. The agent reads nothing else:
@@ -25,9 +25,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from wheelrail_env.config import ADHESION_REFERENCE, ADHESION_THRESHOLDS, EnvConfig, make_config
+from wheelrail_env.envs.config import ADHESION_REFERENCE, ADHESION_THRESHOLDS, EnvConfig, make_config
 from wheelrail_env.errors import InputShapeError
-from wheelrail_env.imm import (
+from wheelrail_env.estimation.imm import (
     DEFAULT_SWITCH_RATE,
     AdhesionEstimate,
     ModelPeaks,
@@ -91,7 +91,7 @@ class IMMAgent(Agent):
     """Bayes decision on the IMM's model probabilities; see the module docstring.
 
     ``log_mean`` and ``log_std`` (F,) are each model's peak distribution over all the training decisions
-    (what a recording without torque uses, see wheelrail_env/estimate.py); ``band_log_mean`` and
+    (what a recording without torque uses, see wheelrail_env/recorded/estimate.py); ``band_log_mean`` and
     ``band_log_std`` (bands, F) the same per band of adhesion in use between ``demand_edges``.
     """
 

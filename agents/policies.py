@@ -28,7 +28,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 
-from wheelrail_env.vector_env import WheelRailVectorEnv
+from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
 from .base import Agent, AgentError, as_batch, episode_mask
 from .sb3_env import NativeVecEnv

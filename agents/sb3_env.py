@@ -16,7 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from wheelrail_env.vector_env import WheelRailVectorEnv
+from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
 
 class NativeVecEnv(VecEnv):

@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from wheelrail_env.adhesion_env import class_names
-from wheelrail_env.config import make_config
-from wheelrail_env.filters import paper_designs
-from wheelrail_env.observation import observation_names
+from wheelrail_env.envs.adhesion_env import class_names
+from wheelrail_env.envs.config import make_config
+from wheelrail_env.envs.observation import observation_names
+from wheelrail_env.estimation.filters import paper_designs
 
 from . import AGENTS
 from .base import Agent, AgentError

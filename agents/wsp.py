@@ -20,7 +20,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from wheelrail_env.config import ADHESION_REFERENCE
+from wheelrail_env.envs.config import ADHESION_REFERENCE
 
 from .base import Agent, AgentError, as_batch, episode_mask
 

@@ -19,10 +19,10 @@ import numpy as np
 from filterpy.kalman import IMMEstimator as FilterpyIMM
 from filterpy.kalman import KalmanFilter
 
-from wheelrail_env.bank import FilterBank
-from wheelrail_env.filters import design_bank
-from wheelrail_env.imm import IMMEstimator, posterior_covariance
-from wheelrail_env.simulate import SimulationConfig, simulate
+from wheelrail_env.estimation.bank import FilterBank
+from wheelrail_env.estimation.filters import design_bank
+from wheelrail_env.estimation.imm import IMMEstimator, posterior_covariance
+from wheelrail_env.tools.simulate import SimulationConfig, simulate
 
 
 def record(seconds: float) -> np.ndarray:

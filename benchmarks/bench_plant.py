@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from wheelrail_env import WheelsetParams, WheelsetPlant, creep_curve
-from wheelrail_env.track import fra_alignment, synthesise
+from wheelrail_env.physics.track import fra_alignment, synthesise
 
 
 def measure(batch: int, seconds: float, chunk_steps: int, condition: str, speed: float = 20.0,

@@ -20,8 +20,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from wheelrail_env import AdhesionEstimationVectorEnv  # noqa: E402
-from wheelrail_env.config import REGIONS  # noqa: E402
-from wheelrail_env.observation import RESIDUAL_NAMES  # noqa: E402
+from wheelrail_env.envs.config import REGIONS  # noqa: E402
+from wheelrail_env.envs.observation import RESIDUAL_NAMES  # noqa: E402
 
 
 def collect(split: str, envs: int, episodes: int, seed: int) -> dict[str, np.ndarray]:

@@ -47,11 +47,11 @@ from agents.data import Episodes, record_episodes  # noqa: E402
 from agents.evaluation import estimation_metrics, run_estimator  # noqa: E402
 from agents.training import jsonable, single_thread  # noqa: E402
 from evaluate import load_agents  # noqa: E402
-from wheelrail_env.config import DEFAULT_HELDOUT_CONDITIONS, EnvConfig, make_config  # noqa: E402
-from wheelrail_env.creep import creep_curve  # noqa: E402
+from wheelrail_env.envs.config import DEFAULT_HELDOUT_CONDITIONS, EnvConfig, make_config  # noqa: E402
 from wheelrail_env.errors import WheelrailError  # noqa: E402
-from wheelrail_env.params import MAX_SPEED, MIN_SPEED, WheelsetParams  # noqa: E402
-from wheelrail_env.sensors import SensorSpec  # noqa: E402
+from wheelrail_env.physics.conditions import creep_curve  # noqa: E402
+from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams  # noqa: E402
+from wheelrail_env.physics.sensors import SensorSpec  # noqa: E402
 
 NOMINAL_PARAMS = WheelsetParams()
 NOMINAL_SENSORS = SensorSpec()

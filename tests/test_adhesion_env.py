@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from wheelrail_env.adhesion_env import (
+from wheelrail_env.envs.adhesion_env import (
     ADHESION_SCALE,
     AdhesionEstimationEnv,
     continuous_reward,
     estimate_from_action,
     estimation_reward,
 )
-from wheelrail_env.config import REGIONS, EnvConfig
+from wheelrail_env.envs.config import REGIONS, EnvConfig
 from wheelrail_env.errors import InputShapeError
 
 SHORT = {"episode_seconds": 2.0}
@@ -149,7 +149,7 @@ def test_rgb_array_render_gives_a_frame():
 
 def test_a_held_out_curve_never_appears_in_a_training_episode():
     """64 training episodes of 30 s, every decision's rail: none held out, and the held-out split the reverse."""
-    from wheelrail_env.vector_env import AdhesionEstimationVectorEnv
+    from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv
 
     for split, allowed in (("train", EnvConfig().train_conditions), ("heldout", EnvConfig().heldout_conditions)):
         env = AdhesionEstimationVectorEnv(64, split=split)
@@ -162,7 +162,7 @@ def test_a_held_out_curve_never_appears_in_a_training_episode():
 
 
 def test_user_made_curves_drive_the_episodes():
-    from wheelrail_env.creep import ExponentialCurve
+    from wheelrail_env.physics.creep import ExponentialCurve
 
     mine = ExponentialCurve.from_peak(0.12, 0.008, 0.5, 10.0, "my rail")
     env = AdhesionEstimationEnv(train_conditions=(mine,), heldout_conditions=("C_H",), **SHORT)
@@ -185,7 +185,7 @@ def test_no_global_random_state_is_used_or_changed():
 
 
 def test_default_class_names_are_the_papers():
-    from wheelrail_env.config import ADHESION_CLASS_NAMES
+    from wheelrail_env.envs.config import ADHESION_CLASS_NAMES
 
     _, info = AdhesionEstimationEnv(**SHORT).reset(seed=0)
     assert info["class_name"] == ADHESION_CLASS_NAMES[info["adhesion_class"]]

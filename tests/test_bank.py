@@ -9,11 +9,11 @@ from filterpy.kalman import KalmanFilter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wheelrail_env.bank import FilterBank
 from wheelrail_env.errors import InputShapeError, InvalidSampleError, ParameterError
-from wheelrail_env.filters import N_STATES, BankSetup, design_bank, design_filter, paper_designs
-from wheelrail_env.residuals import moving_rms_ratio
-from wheelrail_env.simulate import SimulationConfig, simulate
+from wheelrail_env.estimation.bank import FilterBank
+from wheelrail_env.estimation.filters import N_STATES, BankSetup, design_bank, design_filter, paper_designs
+from wheelrail_env.estimation.residuals import moving_rms_ratio
+from wheelrail_env.tools.simulate import SimulationConfig, simulate
 
 FILTERS = design_bank()
 #: A smooth random 0.6 s stream (yaw rate, lateral acceleration) for the property-based tests.

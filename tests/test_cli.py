@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from wheelrail_env.cli import main
-from wheelrail_env.creep import RAIL_CONDITIONS
+from wheelrail_env.physics.conditions import RAIL_CONDITIONS
+from wheelrail_env.tools.cli import main
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import wheelrail_env  # noqa: F401 - registers the ids
-from wheelrail_env.config import (
+from wheelrail_env.envs.config import (
     ADHESION_CLASS_NAMES,
     DEFAULT_HELDOUT_CONDITIONS,
     DEFAULT_TRAIN_CONDITIONS,
@@ -15,7 +15,8 @@ from wheelrail_env.config import (
     adhesion_class,
     make_config,
 )
-from wheelrail_env.creep import ExponentialCurve, creep_curve
+from wheelrail_env.physics.conditions import creep_curve
+from wheelrail_env.physics.creep import ExponentialCurve
 
 
 def test_defaults_hold_the_papers_held_out_curves_apart():
@@ -120,7 +121,7 @@ def test_robustness_options_are_refused_by_name(option, value):
 
 
 def test_the_filters_wheelset_defaults_to_the_plants():
-    from wheelrail_env.params import WheelsetParams
+    from wheelrail_env.physics.params import WheelsetParams
 
     heavy = WheelsetParams(wheelset_mass=1500.0)
     assert make_config(params=heavy).filter_params is heavy

@@ -6,21 +6,18 @@ import math
 import numpy as np
 import pytest
 
-from wheelrail_env.creep import (
-    PAPER_CURVES,
-    RAIL_CONDITIONS,
+from wheelrail_env.errors import ParameterError, UnknownConditionError
+from wheelrail_env.physics.conditions import PAPER_CURVES, RAIL_CONDITIONS, creep_curve, rail_condition
+from wheelrail_env.physics.creep import (
     ExponentialCurve,
     PolachCurve,
     _atan_ratio,
     _saturation_ratio,
     creep_coefficients,
-    creep_curve,
     creep_forces,
     polach_stiffness,
-    rail_condition,
     secant_kernel,
 )
-from wheelrail_env.errors import ParameterError, UnknownConditionError
 
 POLACH_DRY = rail_condition("polach-dry").curve
 POLACH_WET = rail_condition("polach-wet").curve
@@ -233,9 +230,9 @@ def test_from_peak_recovers_any_reachable_peak(peak_adhesion, peak_creepage, fal
 # ---------------------------------------------------------------------------------------------------------
 # Tabulated curves: measured points joined by a monotone cubic Hermite interpolant (PCHIP).
 # ---------------------------------------------------------------------------------------------------------
-from wheelrail_env.creep import FAMILY_TABULATED, MAX_TABLE_KNOTS, TabulatedCurve  # noqa: E402
-from wheelrail_env.params import WheelsetParams  # noqa: E402
-from wheelrail_env.plant import WheelsetPlant, state_derivative, stiffest_rate  # noqa: E402
+from wheelrail_env.physics.creep import FAMILY_TABULATED, MAX_TABLE_KNOTS, TabulatedCurve  # noqa: E402
+from wheelrail_env.physics.params import WheelsetParams  # noqa: E402
+from wheelrail_env.physics.plant import WheelsetPlant, state_derivative, stiffest_rate  # noqa: E402
 
 # A twin-disc-like curve on uneven spacing: it rises, peaks at 1 % and falls.
 TABLE_CREEP = (0.0005, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.3)

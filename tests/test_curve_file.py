@@ -5,16 +5,10 @@ import json
 
 import pytest
 
-from wheelrail_env.creep import (
-    RAIL_CONDITIONS,
-    CreepCurve,
-    ExponentialCurve,
-    PolachCurve,
-    TabulatedCurve,
-    polach_stiffness,
-)
-from wheelrail_env.curve_file import curve_to_json, load_curves
 from wheelrail_env.errors import CurveFileError, ParameterError
+from wheelrail_env.physics.conditions import RAIL_CONDITIONS
+from wheelrail_env.physics.creep import CreepCurve, ExponentialCurve, PolachCurve, TabulatedCurve, polach_stiffness
+from wheelrail_env.physics.curve_file import curve_to_json, load_curves
 
 TABLE_ENTRY = {"name": "twin-disc wet", "creep": [0.001, 0.003, 0.01, 0.03, 0.1],
                "adhesion": [0.05, 0.11, 0.16, 0.15, 0.12]}

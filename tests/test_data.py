@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from agents.data import record_episodes
-from wheelrail_env.config import make_config
-from wheelrail_env.observation import observation_names
-from wheelrail_env.vector_env import AdhesionEstimationVectorEnv
+from wheelrail_env.envs.config import make_config
+from wheelrail_env.envs.observation import observation_names
+from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv
 
 SHORT = {"episode_seconds": 2.0}
 

@@ -24,7 +24,7 @@ def test_there_are_examples_to_run():
 def test_every_environment_option_is_documented():
     from dataclasses import fields
 
-    from wheelrail_env.config import EnvConfig
+    from wheelrail_env.envs.config import EnvConfig
 
     text = (ROOT / "docs" / "environments.md").read_text()
     missing = [f.name for f in fields(EnvConfig) if f"| `{f.name}` |" not in text]
@@ -32,7 +32,7 @@ def test_every_environment_option_is_documented():
 
 
 def test_every_registered_id_is_documented():
-    from wheelrail_env.registration import ENVIRONMENTS
+    from wheelrail_env.envs.registration import ENVIRONMENTS
 
     text = (ROOT / "docs" / "environments.md").read_text()
     assert all(f"`{env_id}`" in text for env_id in ENVIRONMENTS)

@@ -14,9 +14,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wheelrail_env.calibration import calibration_from, load_calibration
 from wheelrail_env.errors import CalibrationError, ParameterError, TimestampError
-from wheelrail_env.estimate import (
+from wheelrail_env.estimation.imm import ModelPeaks
+from wheelrail_env.recorded.calibration import calibration_from, load_calibration
+from wheelrail_env.recorded.estimate import (
     FLAG_BITS,
     AdhesionEstimator,
     EstimatorConfig,
@@ -26,10 +27,9 @@ from wheelrail_env.estimate import (
     redesign_points,
     samples,
 )
-from wheelrail_env.estimate_report import low_adhesion_stretches, runs, summarise
-from wheelrail_env.imm import ModelPeaks
-from wheelrail_env.recording import Recording, read_recording
-from wheelrail_env.simulate import SimulationConfig, simulate
+from wheelrail_env.recorded.recording import Recording, read_recording
+from wheelrail_env.recorded.report import low_adhesion_stretches, runs, summarise
+from wheelrail_env.tools.simulate import SimulationConfig, simulate
 
 
 def simulated(condition="C_A", seconds=3.0, seed=0, **options) -> Recording:

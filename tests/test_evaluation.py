@@ -17,7 +17,7 @@ from agents.evaluation import (
 )
 from agents.threshold import ThresholdClassifier
 from agents.training import build_baseline
-from wheelrail_env.config import make_config
+from wheelrail_env.envs.config import make_config
 
 
 def _episodes(classes: list[list[int]], conditions: list[list[str]], dt: float = 0.1) -> Episodes:

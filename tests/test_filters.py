@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from wheelrail_env.creep import creep_curve
 from wheelrail_env.errors import DesignError, ParameterError, UnknownConditionError
-from wheelrail_env.filters import (
+from wheelrail_env.estimation.filters import (
     N_STATES,
     TRACK_STATE,
     BankSetup,
@@ -25,9 +24,10 @@ from wheelrail_env.filters import (
     track_velocity_intensity,
     unobservable_modes,
 )
-from wheelrail_env.linear import reformulated_model
-from wheelrail_env.params import WheelsetParams
-from wheelrail_env.track import fra_alignment
+from wheelrail_env.physics.conditions import creep_curve
+from wheelrail_env.physics.linear import reformulated_model
+from wheelrail_env.physics.params import WheelsetParams
+from wheelrail_env.physics.track import fra_alignment
 
 SETUP = BankSetup()
 FILTERS = design_bank(setup=SETUP)
@@ -142,7 +142,7 @@ def test_unknown_design_curve_is_refused():
 
 
 def test_setup_without_sensor_noise_is_refused():
-    from wheelrail_env.sensors import SensorSpec
+    from wheelrail_env.physics.sensors import SensorSpec
 
     with pytest.raises(ParameterError, match="noise"):
         BankSetup(sensors=SensorSpec(gyro_noise=0.0))

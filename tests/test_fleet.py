@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wheelrail_env.config import EnvConfig
-from wheelrail_env.creep import creep_curve
-from wheelrail_env.fleet import WheelsetFleet, curve_peak
-from wheelrail_env.scenario import draw_scenario
+from wheelrail_env.envs.config import EnvConfig
+from wheelrail_env.envs.fleet import WheelsetFleet
+from wheelrail_env.envs.scenario import draw_scenario
+from wheelrail_env.physics.conditions import creep_curve
 
 CONFIG = EnvConfig(episode_seconds=3.0)
 
@@ -132,7 +132,7 @@ def test_regions_follow_utilisation_and_the_peak():
     regions = np.array([fleet.advance().region.copy() for _ in range(20)])
     assert np.all(regions[5:, 0] == 0)
     assert np.any(regions[:, 1] == 2)
-    peak_creepage, _ = curve_peak(creep_curve("C_C"), 20.0)
+    peak_creepage, _ = creep_curve("C_C").peak_on_grid(20.0)
     assert fleet.last.peak_creepage[1] == pytest.approx(peak_creepage)
 
 
@@ -164,7 +164,7 @@ def test_without_noise_the_run_is_deterministic_and_the_noise_factor_scales_it()
 
 
 def test_start_designs_the_bank_for_the_episodes_track_and_speed():
-    from wheelrail_env.fleet import bank_designs
+    from wheelrail_env.envs.fleet import bank_designs
 
     fleet = WheelsetFleet(CONFIG, 2)
     for b, (track, speed) in enumerate((("fra5", 27.3), ("fra3", 16.6))):
@@ -248,8 +248,8 @@ def test_regions_are_the_documented_rule_at_every_decision():
 def test_design_params_set_the_filters_and_leave_the_plant_alone():
     """A plant off its filters' design: the bank keeps the nominal design (also when it is redesigned at a new
     speed), the plant runs on the perturbed wheelset, and the plant's run does not depend on the filters."""
-    from wheelrail_env.fleet import bank_designs
-    from wheelrail_env.params import WheelsetParams
+    from wheelrail_env.envs.fleet import bank_designs
+    from wheelrail_env.physics.params import WheelsetParams
 
     nominal, perturbed = WheelsetParams(), WheelsetParams(conicity=0.26, yaw_stiffness=0.7e7)
     matched = dataclasses.replace(CONFIG, params=perturbed)
@@ -328,7 +328,7 @@ def test_lost_samples_are_reproducible_from_the_seed_and_independent_per_wheelse
 def test_episodes_at_the_defaults_are_unchanged_by_the_robustness_options():
     """drop_fraction=0 draws nothing, and a design_params equal to params designs the same filters: the same
     seed gives the same bits as the plain config."""
-    from wheelrail_env.params import WheelsetParams
+    from wheelrail_env.physics.params import WheelsetParams
 
     runs = []
     for config in (CONFIG, dataclasses.replace(CONFIG, drop_fraction=0.0, design_params=WheelsetParams())):

@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from scipy.special import ndtr
 from scipy.stats import multivariate_normal
 
-from wheelrail_env.bank import FilterBank
 from wheelrail_env.errors import InputShapeError, InvalidSampleError, ParameterError
-from wheelrail_env.filters import N_STATES, BankSetup, design_bank
-from wheelrail_env.imm import (
+from wheelrail_env.estimation.bank import FilterBank
+from wheelrail_env.estimation.filters import N_STATES, BankSetup, design_bank
+from wheelrail_env.estimation.imm import (
     IMMEstimator,
     ModelPeaks,
     check_transition,
@@ -26,7 +26,7 @@ from wheelrail_env.imm import (
     posterior_covariance,
     transition_matrix,
 )
-from wheelrail_env.simulate import SimulationConfig, simulate
+from wheelrail_env.tools.simulate import SimulationConfig, simulate
 
 FILTERS = design_bank()
 

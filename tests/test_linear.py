@@ -4,16 +4,17 @@ slope; eq. 15 reproduces eq. 14's input-output behaviour; the models are stable 
 import numpy as np
 import pytest
 
-from wheelrail_env.creep import PAPER_CURVES, creep_coefficients, creep_curve
 from wheelrail_env.errors import ParameterError
-from wheelrail_env.linear import (
+from wheelrail_env.physics.conditions import PAPER_CURVES, creep_curve
+from wheelrail_env.physics.creep import creep_coefficients
+from wheelrail_env.physics.linear import (
     default_track_pole,
     design_point,
     reformulated_model,
     small_signal_model,
 )
-from wheelrail_env.params import MAX_SPEED, WheelsetParams
-from wheelrail_env.plant import PSI, PSI_DOT, Y_DOT, Y, state_derivative, steady_traction_state
+from wheelrail_env.physics.params import MAX_SPEED, WheelsetParams
+from wheelrail_env.physics.plant import PSI, PSI_DOT, Y_DOT, Y, state_derivative, steady_traction_state
 
 PARAMS = WheelsetParams()
 LATERAL = [Y, PSI, Y_DOT, PSI_DOT]  # eq. 14's state order in the plant's state vector

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agents import load_agent
-from wheelrail_env.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
+from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
 
 MODELS = sorted(p for p in (Path(__file__).resolve().parents[1] / "models").glob("*") if (p / "agent.json").exists())
 

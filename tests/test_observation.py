@@ -4,9 +4,9 @@ observation the fleet gives lies inside them."""
 import numpy as np
 import pytest
 
-from wheelrail_env.config import EnvConfig
-from wheelrail_env.fleet import WheelsetFleet
-from wheelrail_env.observation import (
+from wheelrail_env.envs.config import EnvConfig
+from wheelrail_env.envs.fleet import WheelsetFleet
+from wheelrail_env.envs.observation import (
     DRIVE_NAMES,
     MEASURED_NAMES,
     RESIDUAL_NAMES,
@@ -71,8 +71,8 @@ def test_bounds_are_the_documented_table():
 def test_torque_and_demand_features_carry_their_sign_and_scale():
     import dataclasses
 
-    from wheelrail_env.creep import creep_curve
-    from wheelrail_env.scenario import draw_scenario
+    from wheelrail_env.envs.scenario import draw_scenario
+    from wheelrail_env.physics.conditions import creep_curve
 
     config = EnvConfig(mode="braking", warmup_seconds=0.0)
     scenario = dataclasses.replace(draw_scenario(config, np.random.default_rng(0)), patch_curves=(creep_curve("C_A"),),

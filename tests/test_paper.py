@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import wheelrail_env.paper as paper
-from wheelrail_env.cli import main
-from wheelrail_env.creep import PAPER_CURVES, creep_curve
+import wheelrail_env.tools.paper as paper
 from wheelrail_env.errors import ParameterError
-from wheelrail_env.paper import FIGURE_RUNS, PaperConfig, reproduce, table1_markdown, write_outputs
-from wheelrail_env.params import WheelsetParams
-from wheelrail_env.sensors import SensorSpec
+from wheelrail_env.physics.conditions import PAPER_CURVES, creep_curve
+from wheelrail_env.physics.params import WheelsetParams
+from wheelrail_env.physics.sensors import SensorSpec
+from wheelrail_env.tools.cli import main
+from wheelrail_env.tools.paper import FIGURE_RUNS, PaperConfig, reproduce, table1_markdown, write_outputs
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 # Shorter than the published defaults (12 s, 3 repeats) to keep CI quick; the pattern holds on every seed tried.

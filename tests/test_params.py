@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wheelrail_env.errors import ParameterError
-from wheelrail_env.params import MAX_SPEED, PARAM_INDEX, WheelsetParams
+from wheelrail_env.physics.params import MAX_SPEED, PARAM_INDEX, WheelsetParams
 
 
 def test_defaults_are_the_documented_wheelset():

@@ -4,10 +4,11 @@ reproducibility and input checking of the nonlinear wheelset."""
 import numpy as np
 import pytest
 
-from wheelrail_env.creep import creep_curve, creep_forces
 from wheelrail_env.errors import InputShapeError, ParameterError, SpeedRangeError
-from wheelrail_env.params import MIN_SPEED, WheelsetParams
-from wheelrail_env.plant import (
+from wheelrail_env.physics.conditions import creep_curve
+from wheelrail_env.physics.creep import creep_forces
+from wheelrail_env.physics.params import MIN_SPEED, WheelsetParams
+from wheelrail_env.physics.plant import (
     N_STATES,
     OMEGA_L,
     OMEGA_R,
@@ -25,7 +26,7 @@ from wheelrail_env.plant import (
     steady_traction_state,
     stiffest_rate,
 )
-from wheelrail_env.track import TrackProfile, fra_alignment, sinusoid_profile, step_profile, synthesise
+from wheelrail_env.physics.track import TrackProfile, fra_alignment, sinusoid_profile, step_profile, synthesise
 
 PARAMS = WheelsetParams()
 TRACK = synthesise(fra_alignment(4), length=1500.0, seed=3)

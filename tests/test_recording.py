@@ -19,8 +19,8 @@ from wheelrail_env.errors import (
     UnknownUnitError,
     WheelrailError,
 )
-from wheelrail_env.recording import GAP_INTERVALS, Recording, parse_recording, read_recording
-from wheelrail_env.simulate import SimulationConfig, simulate
+from wheelrail_env.recorded.recording import GAP_INTERVALS, Recording, parse_recording, read_recording
+from wheelrail_env.tools.simulate import SimulationConfig, simulate
 
 
 def csv_text(header: str, rows: list[tuple]) -> str:

@@ -14,7 +14,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import wheelrail_env
-from wheelrail_env.registration import ENVIRONMENTS
+from wheelrail_env.envs.registration import ENVIRONMENTS
 
 IDS = sorted(ENVIRONMENTS)
 SHORT = {"episode_seconds": 1.0}

@@ -6,7 +6,13 @@ import pytest
 from scipy import signal
 
 from wheelrail_env.errors import InputShapeError, ParameterError
-from wheelrail_env.residuals import combined_residual, lowpass_coefficients, moving_rms_ratio, rms_ratio, window_samples
+from wheelrail_env.estimation.residuals import (
+    combined_residual,
+    lowpass_coefficients,
+    moving_rms_ratio,
+    rms_ratio,
+    window_samples,
+)
 
 
 def test_window_samples_rounds_seconds_to_samples():

@@ -6,7 +6,7 @@ import csv
 import gymnasium as gym
 import numpy as np
 
-from wheelrail_env.rollout import TRUTH_KEYS, run_episode, write_episode
+from wheelrail_env.tools.rollout import TRUTH_KEYS, run_episode, write_episode
 
 
 def test_record_is_the_environments_episode():

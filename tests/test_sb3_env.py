@@ -6,8 +6,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from agents.sb3_env import NativeVecEnv
-from wheelrail_env.traction_env import TractionControlEnv
-from wheelrail_env.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
+from wheelrail_env.envs.traction_env import TractionControlEnv
+from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
 
 SHORT = {"episode_seconds": 0.3}
 

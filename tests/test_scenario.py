@@ -4,9 +4,9 @@ only from the config's split, the demand mixes coasting, moderate and high phase
 import numpy as np
 import pytest
 
-from wheelrail_env.config import ADHESION_REFERENCE, DEFAULT_HELDOUT_CONDITIONS, EnvConfig
-from wheelrail_env.scenario import draw_scenario, longest_run
-from wheelrail_env.track import alignment_spectrum, spatial_psd
+from wheelrail_env.envs.config import ADHESION_REFERENCE, DEFAULT_HELDOUT_CONDITIONS, EnvConfig
+from wheelrail_env.envs.scenario import draw_scenario, longest_run
+from wheelrail_env.physics.track import alignment_spectrum, spatial_psd
 
 CONFIG = EnvConfig()
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from wheelrail_env.errors import ParameterError
-from wheelrail_env.plant import N_SIGNALS, PlantOutput
-from wheelrail_env.sensors import MEASURED_CHANNELS, Sensors, SensorSpec
+from wheelrail_env.physics.plant import N_SIGNALS, PlantOutput
+from wheelrail_env.physics.sensors import MEASURED_CHANNELS, Sensors, SensorSpec
 
 SAMPLE_TIME = 1e-3
 NOISE_FIELDS = ("gyro_noise", "accel_noise", "wheel_speed_noise", "speed_noise", "force_noise")

@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from wheelrail_env.creep import RAIL_CONDITIONS
 from wheelrail_env.errors import ParameterError, UnknownConditionError
-from wheelrail_env.plant import SIGNAL_NAMES
-from wheelrail_env.sensors import MEASURED_CHANNELS
-from wheelrail_env.simulate import SimulationConfig, simulate, traction_torque
+from wheelrail_env.physics.conditions import RAIL_CONDITIONS
+from wheelrail_env.physics.plant import SIGNAL_NAMES
+from wheelrail_env.physics.sensors import MEASURED_CHANNELS
+from wheelrail_env.tools.simulate import SimulationConfig, simulate, traction_torque
 
 C_B_PEAK = 0.20  # Table 1
 SHORT = SimulationConfig(condition="C_C", seconds=1.0, ramp_seconds=0.4, seed=3)

@@ -1,4 +1,4 @@
-"""Tests of wheelrail_env.track: spectra, synthesis scaling, interpolation and input validation."""
+"""Tests of wheelrail_env.physics.track: spectra, synthesis scaling, interpolation and input validation."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy import integrate
 
 from wheelrail_env.errors import InputShapeError, ParameterError
-from wheelrail_env.track import (
+from wheelrail_env.physics.track import (
     ALIGNMENT_SPECTRUM_NAMES,
     TrackProfile,
     alignment_spectrum,

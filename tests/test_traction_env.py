@@ -6,10 +6,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from wheelrail_env.config import EnvConfig
+from wheelrail_env.envs.config import EnvConfig
+from wheelrail_env.envs.fleet import StepSummary
+from wheelrail_env.envs.traction_env import TractionControlEnv, multiplier_from_action, traction_reward
 from wheelrail_env.errors import InputShapeError
-from wheelrail_env.fleet import StepSummary
-from wheelrail_env.traction_env import TractionControlEnv, multiplier_from_action, traction_reward
 
 #: C_B (peak 0.20) under a constant demand of 0.3, applied at once.
 OVER_DEMAND = {"train_conditions": ("C_B",), "demand_mix": (0.0, 0.0, 1.0), "high_demand": (0.3, 0.3),

@@ -5,10 +5,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from wheelrail_env.adhesion_env import AdhesionEstimationEnv
+from wheelrail_env.envs.adhesion_env import AdhesionEstimationEnv
+from wheelrail_env.envs.traction_env import TractionControlEnv
+from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
 from wheelrail_env.errors import InputShapeError
-from wheelrail_env.traction_env import TractionControlEnv
-from wheelrail_env.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
 
 SHORT = {"episode_seconds": 1.5}
 

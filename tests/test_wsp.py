@@ -9,8 +9,8 @@ from agents import load_agent
 from agents.base import AgentError
 from agents.training import build_baseline
 from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
-from wheelrail_env.config import make_config
-from wheelrail_env.observation import observation_names
+from wheelrail_env.envs.config import make_config
+from wheelrail_env.envs.observation import observation_names
 
 NAMES = observation_names(make_config(), drive=True)
 

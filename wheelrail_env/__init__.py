@@ -9,22 +9,11 @@ environments in :mod:`config`, :mod:`scenario`, :mod:`fleet`, :mod:`observation`
 :mod:`traction_env` and :mod:`vector_env`, registered with gymnasium on import (:mod:`registration`).
 """
 
-from .adhesion_env import AdhesionEstimationEnv
-from .bank import BankOutput, FilterBank
-from .calibration import Calibration, load_calibration
-from .config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, ConfigError, EnvConfig, make_config
-from .creep import (
-    PAPER_CURVES,
-    RAIL_CONDITIONS,
-    CreepCurve,
-    ExponentialCurve,
-    PolachCurve,
-    TabulatedCurve,
-    creep_coefficients,
-    creep_curve,
-    creep_forces,
-    rail_condition,
-)
+from .envs.adhesion_env import AdhesionEstimationEnv
+from .envs.config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, ConfigError, EnvConfig, make_config
+from .envs.registration import ENVIRONMENTS, register_environments
+from .envs.traction_env import TractionControlEnv
+from .envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv
 from .errors import (
     CalibrationError,
     DesignError,
@@ -39,19 +28,20 @@ from .errors import (
     UnknownUnitError,
     WheelrailError,
 )
-from .estimate import AdhesionEstimator, EstimateSeries, EstimatorConfig, Sample
-from .filters import BankSetup, DesignPoint, KalmanBucyFilter, design_bank, design_filter, paper_designs
-from .imm import IMMEstimator, IMMOutput, ModelPeaks, estimate_adhesion
-from .linear import reformulated_model, small_signal_model
-from .params import WheelsetParams
-from .plant import WheelsetPlant, max_stable_step, state_derivative, steady_traction_state
-from .recording import Recording, read_recording
-from .registration import ENVIRONMENTS, register_environments
-from .sensors import Sensors, SensorSpec
-from .simulate import SimulationConfig, simulate
-from .track import TrackProfile, alignment_spectrum, synthesise
-from .traction_env import TractionControlEnv
-from .vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv
+from .estimation.bank import BankOutput, FilterBank
+from .estimation.filters import BankSetup, DesignPoint, KalmanBucyFilter, design_bank, design_filter, paper_designs
+from .estimation.imm import IMMEstimator, IMMOutput, ModelPeaks, estimate_adhesion
+from .physics.conditions import PAPER_CURVES, RAIL_CONDITIONS, creep_curve, rail_condition
+from .physics.creep import CreepCurve, ExponentialCurve, PolachCurve, TabulatedCurve, creep_coefficients, creep_forces
+from .physics.linear import reformulated_model, small_signal_model
+from .physics.params import WheelsetParams
+from .physics.plant import WheelsetPlant, max_stable_step, state_derivative, steady_traction_state
+from .physics.sensors import Sensors, SensorSpec
+from .physics.track import TrackProfile, alignment_spectrum, synthesise
+from .recorded.calibration import Calibration, load_calibration
+from .recorded.estimate import AdhesionEstimator, EstimateSeries, EstimatorConfig, Sample
+from .recorded.recording import Recording, read_recording
+from .tools.simulate import SimulationConfig, simulate
 
 register_environments()
 

@@ -1,7 +1,7 @@
-"""``python -m wheelrail_env``: see :mod:`wheelrail_env.cli`."""
+"""``python -m wheelrail_env``: see :mod:`wheelrail_env.tools.cli`."""
 
 import sys
 
-from .cli import main
+from .tools.cli import main
 
 sys.exit(main())

@@ -1,9 +1,9 @@
 """Adhesion estimation from recorded or streamed sensor data: :class:`AdhesionEstimator`.
 
 One wheelset's gyro and accelerometer samples go through the paper's four filters twice, as in the
-environments (fleet.py): the steady-state :class:`~wheelrail_env.bank.FilterBank` gives each filter's
+environments (fleet.py): the steady-state :class:`~wheelrail_env.estimation.bank.FilterBank` gives each filter's
 band-limited normalised RMS residual (1 s window, 20 Hz band limit), and the
-:class:`~wheelrail_env.imm.IMMEstimator` over the same designs gives each model's probability. The
+:class:`~wheelrail_env.estimation.imm.IMMEstimator` over the same designs gives each model's probability. The
 probabilities become a peak-adhesion estimate, the median of a log-normal mixture with a one-sigma band and
 P(peak < 0.10) (imm.estimate_adhesion), using what each model stands for (calibration.py; by default its
 design curve's peak).
@@ -46,18 +46,17 @@ from typing import Iterator, Mapping, Sequence
 
 import numpy as np
 
-from .bank import FilterBank
+from ..errors import CalibrationError, DesignError, ParameterError, TimestampError
+from ..estimation.bank import FilterBank
+from ..estimation.filters import DesignPoint, KalmanBucyFilter, bank_designs
+from ..estimation.imm import DEFAULT_SWITCH_RATE, IMMEstimator, ModelPeaks, estimate_adhesion
+from ..estimation.residuals import DEFAULT_BAND_LIMIT, window_samples
+from ..physics.conditions import creep_curve
+from ..physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams
+from ..physics.sensors import SensorSpec
+from ..physics.track import alignment_spectrum
 from .calibration import Calibration
-from .creep import creep_curve
-from .errors import CalibrationError, DesignError, ParameterError, TimestampError
-from .filters import DesignPoint, KalmanBucyFilter
-from .fleet import bank_designs
-from .imm import DEFAULT_SWITCH_RATE, IMMEstimator, ModelPeaks, estimate_adhesion
-from .params import MAX_SPEED, MIN_SPEED, WheelsetParams
 from .recording import MAX_SAMPLE_TIME, Recording
-from .residuals import DEFAULT_BAND_LIMIT, window_samples
-from .sensors import SensorSpec
-from .track import alignment_spectrum
 
 #: Per-sample flags, in bit order (see the module docstring).
 FLAGS = ("dropped", "standstill", "overspeed", "no_speed", "speed_held", "speed_assumed", "gap", "resampled",

@@ -35,8 +35,8 @@ import numpy as np
 from numba import njit
 from scipy import signal
 
-from ._jit import FAST
-from .errors import InputShapeError, ParameterError
+from .._jit import FAST
+from ..errors import InputShapeError, ParameterError
 
 #: Floor of a window's measurement energy, so that an all-zero window gives 0 rather than 0/0.
 ENERGY_FLOOR = 1e-300

@@ -23,9 +23,9 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ..physics.params import MAX_SPEED
 from .config import ADHESION_REFERENCE, EnvConfig
 from .fleet import StepSummary
-from .params import MAX_SPEED
 
 RESIDUAL_NAMES = ("residual_1", "residual_2", "residual_3", "residual_4")
 MEASURED_NAMES = ("torque_ratio", "creepage_left_percent", "creepage_right_percent", "speed_ratio")

@@ -24,18 +24,20 @@ bank.py runs any number of such filters together over the sensor streams of many
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 import scipy.linalg
 
-from .creep import CreepCurve, creep_coefficients, creep_curve
-from .errors import DesignError, ParameterError
-from .linear import REFORMULATED_STATES, LinearModel, reformulated_model
-from .params import WheelsetParams
-from .sensors import SensorSpec
-from .track import AlignmentSpectrum, alignment_spectrum
+from ..errors import DesignError, ParameterError
+from ..physics.conditions import creep_curve
+from ..physics.creep import CreepCurve, creep_coefficients
+from ..physics.linear import REFORMULATED_STATES, LinearModel, reformulated_model
+from ..physics.params import WheelsetParams
+from ..physics.sensors import SensorSpec
+from ..physics.track import AlignmentSpectrum, alignment_spectrum
 
 N_STATES = len(REFORMULATED_STATES)
 N_SENSORS = 2
@@ -267,6 +269,15 @@ def design_bank(designs: Sequence[DesignPoint] | None = None, setup: BankSetup =
                 ) -> tuple[KalmanBucyFilter, ...]:
     """Design every filter of a bank (default: :func:`paper_designs`)."""
     return tuple(design_filter(design, setup) for design in (designs or paper_designs()))
+
+
+@functools.lru_cache(maxsize=1024)
+def bank_designs(params: WheelsetParams, sensors: SensorSpec, track: str, speed: float, filter3: str,
+                 sample_time: float) -> tuple[KalmanBucyFilter, ...]:
+    """The paper's four filters designed at ``speed`` (m/s) for a track class and the given sensors, cached: the
+    gain schedule that the environments and the offline estimator share."""
+    setup = BankSetup(params=params, speed=speed, sample_time=sample_time, track=track, sensors=sensors)
+    return design_bank(paper_designs(filter3), setup)
 
 
 def stationary_covariance(kalman_filter: KalmanBucyFilter) -> np.ndarray:

@@ -23,8 +23,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..errors import InputShapeError
 from .config import ADHESION_CLASS_NAMES, EnvConfig, adhesion_class, make_config
-from .errors import InputShapeError
 from .fleet import WheelsetFleet, single_info
 from .observation import build_observations, observation_names, observation_space
 

@@ -27,28 +27,23 @@ quantisation of v x decision_interval, 2 m at 20 m/s, against patches of hundred
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from numba import njit
 
-from .bank import FilterBank
+from ..estimation.bank import FilterBank
+from ..estimation.filters import KalmanBucyFilter, bank_designs
+from ..estimation.imm import IMMEstimator
+from ..physics.creep import CreepCurve
+from ..physics.plant import N_STATES, OMEGA_L, OMEGA_R, SIGNAL_NAMES, V, WheelsetPlant, X, Y, integrate
 from .config import REGIONS, SATURATION_UTILISATION, EnvConfig, adhesion_class
-from .creep import CreepCurve
-from .filters import BankSetup, KalmanBucyFilter, design_bank, paper_designs
-from .imm import IMMEstimator
-from .params import WheelsetParams
-from .plant import N_STATES, OMEGA_L, OMEGA_R, SIGNAL_NAMES, V, WheelsetPlant, X, Y, integrate
 from .scenario import Scenario, draw_scenario
-from .sensors import SensorSpec
 
 _SIGNAL = {name: i for i, name in enumerate(SIGNAL_NAMES)}
 _SENSOR_CHANNELS = [_SIGNAL["yaw_rate"], _SIGNAL["lateral_accel"]]
 _OMEGA_LEFT, _OMEGA_RIGHT, _SPEED = _SIGNAL["omega_left"], _SIGNAL["omega_right"], _SIGNAL["speed"]
 _TRUTH_CHANNELS = np.array([_SIGNAL["creepage_left"], _SIGNAL["creepage_right"], _SIGNAL["tractive_force"]])
-#: Speed grid (m/s) of the peak of speed-dependent curves (Polach's): their peak moves by < 0.2 % per m/s.
-PEAK_SPEED_STEP = 0.5
 
 
 @njit(cache=True)
@@ -125,21 +120,6 @@ def _drive(plant_inputs, demand, tick, limit, command, use_command, drive_noise,
                     limit[b] = min(1.0, limit[b] + recovery_step)
             tick[b] += 1
     return 0, 0, 0
-
-
-@functools.lru_cache(maxsize=1024)
-def bank_designs(params: WheelsetParams, sensors: SensorSpec, track: str, speed: float, filter3: str,
-                 sample_time: float) -> tuple[KalmanBucyFilter, ...]:
-    """The paper's four filters designed at ``speed`` (m/s) for a track class and the nominal sensors (cached)."""
-    setup = BankSetup(params=params, speed=speed, sample_time=sample_time, track=track, sensors=sensors)
-    return design_bank(paper_designs(filter3), setup)
-
-
-def curve_peak(curve: CreepCurve, speed: float) -> tuple[float, float]:
-    """(creepage, adhesion) at the curve's peak; speed-dependent curves are evaluated on PEAK_SPEED_STEP."""
-    if curve.speed_dependent:
-        return curve.peak(max(PEAK_SPEED_STEP, round(speed / PEAK_SPEED_STEP) * PEAK_SPEED_STEP))
-    return curve.peak()
 
 
 @dataclass
@@ -373,7 +353,7 @@ class WheelsetFleet:
         """The summary row of a wheelset that has not moved yet: no samples, nothing measured."""
         last = self.last
         curve = scenario.patch_curves[0]
-        peak_creepage, peak_adhesion = curve_peak(curve, scenario.speed)
+        peak_creepage, peak_adhesion = curve.peak_on_grid(scenario.speed)
         for field in fields(last):
             getattr(last, field.name)[b] = 0
         last.measured_speed[b] = scenario.speed * (1.0 + scenario.speed_reference_error)
@@ -465,7 +445,7 @@ class WheelsetFleet:
         self._summarise(signals, residuals, applied, measured, demand, multiplier.copy(), intervals)
         self.last.upcoming_peak_adhesion[:] = self.last.peak_adhesion
         for b in self._next_patch():
-            self.last.upcoming_peak_adhesion[b] = curve_peak(self.plant.curves[b], self.last.speed[b])[1]
+            self.last.upcoming_peak_adhesion[b] = self.plant.curves[b].peak_on_grid(self.last.speed[b])[1]
         self._reschedule()
         return self.last
 
@@ -487,7 +467,7 @@ class WheelsetFleet:
         last.speed[:] = self.plant.state[:, V]
         for b in np.flatnonzero(self._stale_peak | self._speed_dependent):  # the rest keep their rail's peak
             curve = self.plant.curves[b]
-            last.peak_creepage[b], last.peak_adhesion[b] = curve_peak(curve, last.speed[b])
+            last.peak_creepage[b], last.peak_adhesion[b] = curve.peak_on_grid(last.speed[b])
             last.condition[b] = curve.name
             self.summary_curves[b] = curve
         self._stale_peak[:] = False

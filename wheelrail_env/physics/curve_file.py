@@ -1,7 +1,7 @@
 """Creep-curve files: a set of creep curves in JSON, measured (tabulated) or parametric.
 
 A curve file holds a non-empty JSON list; each entry is an object with a unique ``"name"`` and either the
-measured points of a :class:`~wheelrail_env.creep.TabulatedCurve`,
+measured points of a :class:`~wheelrail_env.physics.creep.TabulatedCurve`,
 
     {"name": "twin-disc wet", "creep": [0.001, 0.003, 0.01, 0.03, 0.1], "adhesion": [0.05, 0.11, 0.16, 0.15, 0.12]}
 
@@ -15,9 +15,9 @@ or a parametric family and its parameters:
     {"name": "polach-dry", "model": "polach",
      "params": {"mu0": 0.55, "fall_ratio": 0.4, "fall_rate": 0.6, "k_adhesion": 1.0, "k_slip": 0.4}}
 
-Models: ``"polach"`` (:class:`~wheelrail_env.creep.PolachCurve`; ``stiffness`` is optional and defaults to
+Models: ``"polach"`` (:class:`~wheelrail_env.physics.creep.PolachCurve`; ``stiffness`` is optional and defaults to
 ``polach_stiffness(58.84e3)``, the nominal wheelset's contact), ``"exponential"``
-(:class:`~wheelrail_env.creep.ExponentialCurve`) and ``"exponential-peak"`` (``ExponentialCurve.from_peak``).
+(:class:`~wheelrail_env.physics.creep.ExponentialCurve`) and ``"exponential-peak"`` (``ExponentialCurve.from_peak``).
 Every other parameter is required, and no other keys are allowed. A whole file:
 
     [
@@ -40,8 +40,8 @@ import math
 import os
 from typing import Any, Callable
 
+from ..errors import CurveFileError, ParameterError
 from .creep import CreepCurve, ExponentialCurve, PolachCurve, TabulatedCurve, polach_stiffness
-from .errors import CurveFileError, ParameterError
 
 _TABLE_KEYS = ("creep", "adhesion")
 _MODEL_KEYS = ("model", "params")

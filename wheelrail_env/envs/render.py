@@ -9,7 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 
-from .fleet import WheelsetFleet, curve_peak  # noqa: E402
+from .fleet import WheelsetFleet  # noqa: E402
 
 #: Frame size, pixels (width, height).
 FRAME_SIZE = (960, 320)
@@ -31,7 +31,7 @@ def render_frame(fleet: WheelsetFleet, row: int, class_names: tuple[str, ...], e
     axes[0].set_title("residuals (normalised RMS)")
 
     speed = float(last.speed[row])
-    peak_creepage, peak_adhesion = curve_peak(curve, speed)
+    peak_creepage, peak_adhesion = curve.peak_on_grid(speed)
     creepage = np.linspace(0.0, 5.0 * peak_creepage, 200)
     axes[1].plot(100.0 * creepage, curve.adhesion(creepage, speed), color="C0")
     axes[1].plot(100.0 * abs(last.creepage[row]), abs(last.adhesion_used[row]), "o", color="C3")

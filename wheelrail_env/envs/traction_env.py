@@ -20,9 +20,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..errors import InputShapeError
 from .adhesion_env import check_render_mode, class_names, rgb_frame, truncated_now
 from .config import EnvConfig, make_config
-from .errors import InputShapeError
 from .fleet import StepSummary, WheelsetFleet, single_info
 from .observation import build_observations, observation_names, observation_space
 

@@ -12,7 +12,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from . import registration  # noqa: F401 - the ids are registered on import of the package
+from ..envs import registration  # noqa: F401 - the ids are registered on import of the package
 
 #: Columns of the record's truth, taken from ``info``.
 TRUTH_KEYS = ("time", "condition", "peak_adhesion", "adhesion_class", "region", "seconds_on_patch", "creepage",

@@ -24,16 +24,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .bank import FilterBank
-from .creep import PAPER_CURVES, CreepCurve, creep_curve
-from .errors import ParameterError
-from .filters import SATURATION_RATIO, BankSetup, design_bank, paper_designs
-from .params import WheelsetParams
-from .plant import WheelsetPlant
-from .residuals import DEFAULT_BAND_LIMIT
-from .sensors import Sensors, SensorSpec
+from ..errors import ParameterError
+from ..estimation.bank import FilterBank
+from ..estimation.filters import SATURATION_RATIO, BankSetup, design_bank, paper_designs
+from ..estimation.residuals import DEFAULT_BAND_LIMIT
+from ..physics.conditions import PAPER_CURVES, creep_curve
+from ..physics.creep import CreepCurve
+from ..physics.params import WheelsetParams
+from ..physics.plant import WheelsetPlant
+from ..physics.sensors import Sensors, SensorSpec
+from ..physics.track import alignment_spectrum, synthesise
 from .simulate import ramped_torque
-from .track import alignment_spectrum, synthesise
 
 #: Mass (kg) standing in for "the speed is held": the wheelset's effort changes the speed by < 1e-7 m/s.
 HELD_SPEED_VEHICLE_MASS = 1e12

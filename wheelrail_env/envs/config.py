@@ -18,14 +18,15 @@ from typing import Any
 
 import numpy as np
 
-from .creep import CreepCurve, creep_curve
-from .errors import ParameterError, UnknownConditionError
-from .filters import paper_designs
-from .imm import DEFAULT_SWITCH_RATE
-from .params import MAX_SPEED, MIN_SPEED, WheelsetParams
-from .plant import MAX_TIME_STEP
-from .sensors import SensorSpec
-from .track import alignment_spectrum
+from ..errors import ParameterError, UnknownConditionError
+from ..estimation.filters import paper_designs
+from ..estimation.imm import DEFAULT_SWITCH_RATE
+from ..physics.conditions import creep_curve
+from ..physics.creep import CreepCurve
+from ..physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams
+from ..physics.plant import MAX_TIME_STEP
+from ..physics.sensors import SensorSpec
+from ..physics.track import alignment_spectrum
 
 
 class ConfigError(ParameterError):

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft
 
+from ..physics.creep import CreepCurve
+from ..physics.track import TrackProfile, alignment_spectrum, synthesise
 from .config import ADHESION_REFERENCE, EnvConfig
-from .creep import CreepCurve
-from .track import TrackProfile, alignment_spectrum, synthesise
 
 #: Spacing of the synthesised tracks, m.
 TRACK_SPACING = 0.1

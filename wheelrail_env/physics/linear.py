@@ -23,8 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .creep import CreepCurve, creep_coefficients, creep_curve
-from .errors import ParameterError
+from ..errors import ParameterError
+from .conditions import creep_curve
+from .creep import CreepCurve, creep_coefficients
 from .params import WheelsetParams
 
 #: ERRI B176 / German spectra's low-wavenumber corner, rad/m (see track.py). With N = -OMEGA_R v the track

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CalibrationError, ParameterError
-from .imm import ModelPeaks
+from ..errors import CalibrationError, ParameterError
+from ..estimation.imm import ModelPeaks
 
 AGENT_FILE = "agent.json"
 

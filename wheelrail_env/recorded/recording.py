@@ -40,8 +40,8 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from .errors import MissingColumnError, RecordingError, TimestampError, UnknownUnitError
-from .params import STANDARD_GRAVITY
+from ..errors import MissingColumnError, RecordingError, TimestampError, UnknownUnitError
+from ..physics.params import STANDARD_GRAVITY
 
 #: Steps within this fraction of the median interval count as regular timestamps (no resampling).
 JITTER_TOLERANCE = 0.01

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
 from .plant import PlantOutput
 
 MEASURED_CHANNELS = ("yaw_rate", "lateral_accel", "omega_left", "omega_right", "speed", "tractive_force")

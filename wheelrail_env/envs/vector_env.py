@@ -22,6 +22,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..errors import InputShapeError
 from .adhesion_env import (
     class_names,
     continuous_reward,
@@ -31,7 +32,6 @@ from .adhesion_env import (
     truncated_now,
 )
 from .config import EnvConfig, adhesion_class, make_config
-from .errors import InputShapeError
 from .fleet import WheelsetFleet
 from .observation import build_observations, observation_names, observation_space
 from .traction_env import multiplier_from_action, slip_event, traction_reward

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-_ADHESION = ("wheelrail_env.adhesion_env:AdhesionEstimationEnv", "wheelrail_env.vector_env:AdhesionEstimationVectorEnv")
-_TRACTION = ("wheelrail_env.traction_env:TractionControlEnv", "wheelrail_env.vector_env:TractionControlVectorEnv")
+_ADHESION = ("wheelrail_env.envs.adhesion_env:AdhesionEstimationEnv",
+             "wheelrail_env.envs.vector_env:AdhesionEstimationVectorEnv")
+_TRACTION = ("wheelrail_env.envs.traction_env:TractionControlEnv",
+             "wheelrail_env.envs.vector_env:TractionControlVectorEnv")
 
 #: id -> (entry point, vector entry point, fixed options)
 ENVIRONMENTS: dict[str, tuple[str, str, dict]] = {

@@ -32,15 +32,10 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ._jit import FAST
-from .creep import (
-    FAMILY_TABULATED,
-    N_COEFFICIENTS,
-    CreepCurve,
-    creep_curve,
-    selected_secant,
-)
-from .errors import InputShapeError, ParameterError, SpeedRangeError
+from .._jit import FAST
+from ..errors import InputShapeError, ParameterError, SpeedRangeError
+from .conditions import creep_curve
+from .creep import FAMILY_TABULATED, N_COEFFICIENTS, CreepCurve, selected_secant
 from .params import MAX_SPEED, MIN_SPEED, PARAM_INDEX, WheelsetParams
 from .track import TrackProfile
 
@@ -434,7 +429,7 @@ class WheelsetPlant:
     # -- configuration -----------------------------------------------------------------------------------
     def _set_tracks(self, tracks: list[TrackProfile]) -> None:
         if not all(isinstance(t, TrackProfile) for t in tracks):
-            raise ParameterError("tracks must be TrackProfile instances (see wheelrail_env.track)")
+            raise ParameterError("tracks must be TrackProfile instances (see wheelrail_env.physics.track)")
         longest = max(len(t.values) for t in tracks)
         self._track_values = np.zeros((self.batch_size, longest))
         for b, track in enumerate(tracks):
@@ -506,7 +501,7 @@ class WheelsetPlant:
             raise SpeedRangeError(self._speed_message(int(which), state[V]))
         if track is not None:
             if not isinstance(track, TrackProfile):
-                raise ParameterError("track must be a TrackProfile instance (see wheelrail_env.track)")
+                raise ParameterError("track must be a TrackProfile instance (see wheelrail_env.physics.track)")
             if len(track.values) > self._track_values.shape[1]:
                 grown = np.zeros((self.batch_size, len(track.values)))
                 grown[:, : self._track_values.shape[1]] = self._track_values

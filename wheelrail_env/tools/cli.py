@@ -10,12 +10,12 @@ from typing import Sequence
 
 import numpy as np
 
-from .creep import RAIL_CONDITIONS
-from .errors import ParameterError, WheelrailError
+from ..envs.registration import ENVIRONMENTS
+from ..errors import ParameterError, WheelrailError
+from ..physics.conditions import RAIL_CONDITIONS
+from ..physics.track import ALIGNMENT_SPECTRUM_NAMES
 from .paper import PaperConfig, reproduce, table1_markdown, write_outputs
-from .registration import ENVIRONMENTS
 from .simulate import SimulationConfig, config_dict, simulate
-from .track import ALIGNMENT_SPECTRUM_NAMES
 
 _DEFAULTS = SimulationConfig()
 
@@ -170,10 +170,10 @@ def _simulate(args: argparse.Namespace) -> None:
 
 
 def _estimate(args: argparse.Namespace) -> None:
-    from .calibration import load_calibration
-    from .estimate import AdhesionEstimator, EstimatorConfig
-    from .estimate_report import format_summary, low_adhesion_stretches, summarise, write_csv, write_json
-    from .recording import read_recording
+    from ..recorded.calibration import load_calibration
+    from ..recorded.estimate import AdhesionEstimator, EstimatorConfig
+    from ..recorded.recording import read_recording
+    from ..recorded.report import format_summary, low_adhesion_stretches, summarise, write_csv, write_json
 
     if not (np.isfinite(args.every) and args.every >= 0.0):
         raise ParameterError(f"--every must be a number of seconds >= 0 (0: every sample), got {args.every!r}")

@@ -14,7 +14,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
 
 #: Lowest forward speed the plant accepts, m/s. The creepages (eqs. 1-3) divide by v and the steady creep laws
 #: assume the contact patch is renewed much faster than the creep forces change; near standstill both fail

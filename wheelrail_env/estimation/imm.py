@@ -46,8 +46,10 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ._jit import FAST
-from .bank import (
+from .._jit import FAST
+from ..errors import InputShapeError, ParameterError
+from .filters import N_SENSORS, N_STATES, KalmanBucyFilter, design_bank
+from .kalman import (
     as_samples,
     filter_rows,
     innovation_covariance,
@@ -56,8 +58,6 @@ from .bank import (
     replacement_row,
     wheelset_index,
 )
-from .errors import InputShapeError, ParameterError
-from .filters import N_SENSORS, N_STATES, KalmanBucyFilter, design_bank
 
 #: Default expected switching rate between models, 1/s: a patch of rail lasts 5-20 s at 20 m/s and a phase of
 #: the driver's demand 2-6 s (config.py), so a change of model every few seconds.
@@ -278,7 +278,7 @@ class IMMEstimator:
     """The IMM over F filters (default: the paper's bank) for the sensor streams of B wheelsets at once.
 
     ``filters`` is one sequence of filters shared by every wheelset, or one per wheelset, as for
-    :class:`~wheelrail_env.bank.FilterBank`. The Markov matrix is ``transition`` (F x F) if given, else
+    :class:`~wheelrail_env.estimation.bank.FilterBank`. The Markov matrix is ``transition`` (F x F) if given, else
     :func:`transition_matrix` at ``switch_rate`` (1/s). Each wheelset starts from ``initial_probabilities``
     (default uniform), zero estimates and each filter's steady a-posteriori covariance.
     ``on_invalid="skip"`` (default) coasts through a sample holding NaN or infinity (see the module

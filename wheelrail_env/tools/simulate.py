@@ -13,12 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .creep import CreepCurve, creep_curve
-from .errors import ParameterError
-from .params import WheelsetParams
-from .plant import MAX_TIME_STEP, SIGNAL_NAMES, PlantOutput, WheelsetPlant
-from .sensors import MEASURED_CHANNELS, Sensors, SensorSpec
-from .track import alignment_spectrum, synthesise
+from ..errors import ParameterError
+from ..physics.conditions import creep_curve
+from ..physics.creep import CreepCurve
+from ..physics.params import WheelsetParams
+from ..physics.plant import MAX_TIME_STEP, SIGNAL_NAMES, PlantOutput, WheelsetPlant
+from ..physics.sensors import MEASURED_CHANNELS, Sensors, SensorSpec
+from ..physics.track import alignment_spectrum, synthesise
 
 
 @dataclass(frozen=True)
