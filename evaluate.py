@@ -37,8 +37,8 @@ from agents.data import record_episodes
 from agents.evaluation import confidence_metrics, estimation_metrics, run_estimator, run_traction, traction_metrics
 from agents.training import build_baseline, jsonable, single_thread
 from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
-from wheelrail_env.envs.adhesion_env import class_names
 from wheelrail_env.envs.config import adhesion_class, make_config
+from wheelrail_env.envs.tasks import class_names
 from wheelrail_env.errors import WheelrailError
 from wheelrail_env.physics.curve_file import curve_to_json, load_curves
 

@@ -7,25 +7,17 @@ from typing import Any
 
 import numpy as np
 
+from wheelrail_env._figure import subplots
+
 from .data import Episodes
 from .evaluation import TractionRun
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_curve(curve: list[dict[str, float]], path: Path) -> None:
     """Each column of a training curve against its first column."""
-    plt = _pyplot()
     x_name = next(iter(curve[0]))
     columns = [k for k in curve[0] if k != x_name]
-    figure, axes = plt.subplots(len(columns), 1, figsize=(7, 2.2 * len(columns)), sharex=True,
+    figure, axes = subplots(len(columns), 1, figsize=(7, 2.2 * len(columns)), sharex=True,
                                 constrained_layout=True, squeeze=False)
     x = [row[x_name] for row in curve]
     for axis, column in zip(axes[:, 0], columns):
@@ -34,14 +26,12 @@ def plot_curve(curve: list[dict[str, float]], path: Path) -> None:
         axis.grid(alpha=0.3)
     axes[-1, 0].set_xlabel(x_name.replace("_", " "))
     figure.savefig(path, dpi=100)
-    plt.close(figure)
 
 
 def plot_confusions(results: dict[str, dict[str, Any]], class_names: tuple[str, ...], path: Path) -> None:
     """Row-normalised confusion matrices, one panel per estimation agent."""
-    plt = _pyplot()
     names = list(results)
-    figure, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names), 3.6), constrained_layout=True,
+    figure, axes = subplots(1, len(names), figsize=(3.6 * len(names), 3.6), constrained_layout=True,
                                 squeeze=False)
     for axis, name in zip(axes[0], names):
         counts = np.asarray(results[name]["confusion_matrix"], dtype=float)
@@ -57,7 +47,6 @@ def plot_confusions(results: dict[str, dict[str, Any]], class_names: tuple[str, 
         axis.set_xlabel("estimate", fontsize=8)
     axes[0, 0].set_ylabel("true class (rows sum to 1)", fontsize=8)
     figure.savefig(path, dpi=110)
-    plt.close(figure)
 
 
 def pick_episode(episodes: Episodes) -> int:
@@ -69,9 +58,8 @@ def pick_episode(episodes: Episodes) -> int:
 def plot_timeline(episodes: Episodes, episode: int, estimates: dict[str, np.ndarray],
                   peaks: dict[str, np.ndarray | None], class_names: tuple[str, ...], path: Path) -> None:
     """One held-out episode: true and estimated class (top), true and estimated peak adhesion (bottom)."""
-    plt = _pyplot()
     time = episodes.time[episode]
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(11, 6), sharex=True, constrained_layout=True)
+    figure, (top, bottom) = subplots(2, 1, figsize=(11, 6), sharex=True, constrained_layout=True)
     top.step(time, episodes.adhesion_class[episode], where="post", color="black", lw=2.5, label="true class")
     for index, (name, values) in enumerate(estimates.items()):
         offset = 0.08 * (index - (len(estimates) - 1) / 2)
@@ -94,15 +82,13 @@ def plot_timeline(episodes: Episodes, episode: int, estimates: dict[str, np.ndar
     bottom.set_xlabel("time (s)")
     bottom.legend(fontsize=7, loc="upper right")
     figure.savefig(path, dpi=110)
-    plt.close(figure)
 
 
 def plot_traction(runs: dict[str, TractionRun], results: dict[str, dict[str, Any]], path: Path,
                   episode: int = 0) -> None:
     """Left: utilisation and slip events per agent. Right: force delivered against the best possible over one
     episode, every agent on the same episode."""
-    plt = _pyplot()
-    figure, (bars, lines) = plt.subplots(1, 2, figsize=(13, 4.5), constrained_layout=True,
+    figure, (bars, lines) = subplots(1, 2, figsize=(13, 4.5), constrained_layout=True,
                                          gridspec_kw={"width_ratios": [1, 2]})
     names = list(runs)
     utilisation = [results[n]["utilisation"] for n in names]
@@ -126,4 +112,3 @@ def plot_traction(runs: dict[str, TractionRun], results: dict[str, dict[str, Any
     lines.set_title(f"held-out traction episode {episode}", fontsize=10)
     lines.legend(fontsize=7)
     figure.savefig(path, dpi=110)
-    plt.close(figure)

@@ -23,9 +23,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from wheelrail_env.envs.adhesion_env import estimation_reward
 from wheelrail_env.envs.config import ADHESION_THRESHOLDS, EnvConfig, make_config
 from wheelrail_env.envs.observation import RESIDUAL_NAMES
+from wheelrail_env.envs.tasks import estimation_reward
 
 from .base import Agent, AgentError, as_batch
 from .data import Episodes

@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from wheelrail_env.envs.adhesion_env import class_names
 from wheelrail_env.envs.config import make_config
 from wheelrail_env.envs.observation import observation_names
+from wheelrail_env.envs.tasks import class_names
 from wheelrail_env.estimation.filters import paper_designs
 
 from . import AGENTS

@@ -293,15 +293,12 @@ def perturbation_table(table: list[Perturbation], speeds: dict[str, dict]) -> st
 
 def plot(results: dict, agents: list[str], path: Path) -> None:
     """Grouped bars: accuracy (top) and latency median with its 95th percentile (bottom), per perturbation."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from wheelrail_env._figure import subplots
 
     names = list(results)
     x = np.arange(len(names))
     width = 0.8 / max(len(agents), 1)
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(max(8.0, 0.6 * len(names) + 2.0), 8.0), sharex=True,
+    figure, (top, bottom) = subplots(2, 1, figsize=(max(8.0, 0.6 * len(names) + 2.0), 8.0), sharex=True,
                                          constrained_layout=True)
     for k, agent in enumerate(agents):
         offset = x - 0.4 + (k + 0.5) * width
@@ -322,7 +319,6 @@ def plot(results: dict, agents: list[str], path: Path) -> None:
     bottom.grid(axis="y", alpha=0.3)
     bottom.set_xticks(x, names, rotation=50, ha="right", fontsize=8)
     figure.savefig(path, dpi=110)
-    plt.close(figure)
 
 
 def _finite(value: float | None) -> float:

@@ -6,14 +6,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from wheelrail_env.envs.adhesion_env import (
-    ADHESION_SCALE,
-    AdhesionEstimationEnv,
-    continuous_reward,
-    estimate_from_action,
-    estimation_reward,
-)
+from wheelrail_env.envs.adhesion_env import AdhesionEstimationEnv
 from wheelrail_env.envs.config import REGIONS, EnvConfig
+from wheelrail_env.envs.tasks import ADHESION_SCALE, continuous_reward, estimate_from_action, estimation_reward
 from wheelrail_env.errors import InputShapeError
 
 SHORT = {"episode_seconds": 2.0}
@@ -87,8 +82,8 @@ def test_info_carries_the_truth():
     _, _, _, _, info = env.step(0)
     assert info["region"] in REGIONS and REGIONS[info["region_index"]] == info["region"]
     assert info["condition"] in env.config.train_conditions
-    np.testing.assert_allclose(env.step(0)[0][:4], np.minimum(env._info["residuals"], env.config.residual_ceiling),
-                               rtol=1e-6)
+    observation, _, _, _, info = env.step(0)
+    np.testing.assert_allclose(observation[:4], np.minimum(info["residuals"], env.config.residual_ceiling), rtol=1e-6)
     assert info["residuals"].shape == (4,) and info["residuals"].dtype == np.float64
 
 

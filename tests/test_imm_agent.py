@@ -14,9 +14,9 @@ from agents.data import record_episodes
 from agents.evaluation import confidence_metrics, estimation_metrics, run_estimator
 from agents.imm import DEMAND_EDGES, IMMAgent, adhesion_in_use, calibrate_peaks, decision_costs
 from agents.threshold import ThresholdClassifier
-from wheelrail_env.envs.adhesion_env import estimation_reward
 from wheelrail_env.envs.config import make_config
 from wheelrail_env.envs.observation import observation_names
+from wheelrail_env.envs.tasks import estimation_reward
 from wheelrail_env.errors import InputShapeError
 
 NAMES = observation_names(make_config())

@@ -154,9 +154,7 @@ def _run_without_substeps(plant, torque, n_steps):
     """Integrate with the substep split disabled, to show what it protects against; returns signals."""
     signals = np.empty((plant.batch_size, n_steps, 12))
     torques = np.full((n_steps, plant.batch_size), torque)
-    integrate(plant.state, plant._param_matrix, plant._families, plant._coefficients, torques,
-               plant._track_values, plant._track_counts, plant._track_inverse_spacing, plant._track_periodic,
-               plant.time_step, np.zeros(plant.batch_size), signals)
+    integrate(plant.kernel_arrays()._replace(stiffness=np.zeros(plant.batch_size)), torques, signals)
     return signals.transpose(1, 0, 2)
 
 

@@ -10,8 +10,8 @@ import pytest
 from agents import load_agent
 from agents.base import AgentError
 from agents.threshold import ThresholdClassifier, best_split, winners
-from wheelrail_env.envs.adhesion_env import estimation_reward
 from wheelrail_env.envs.config import make_config
+from wheelrail_env.envs.tasks import estimation_reward
 
 
 def test_winners_order_the_residuals():

@@ -8,7 +8,8 @@ import pytest
 
 from wheelrail_env.envs.config import EnvConfig
 from wheelrail_env.envs.fleet import StepSummary
-from wheelrail_env.envs.traction_env import TractionControlEnv, multiplier_from_action, traction_reward
+from wheelrail_env.envs.tasks import multiplier_from_action, traction_reward
+from wheelrail_env.envs.traction_env import TractionControlEnv
 from wheelrail_env.errors import InputShapeError
 
 #: C_B (peak 0.20) under a constant demand of 0.3, applied at once.

@@ -101,3 +101,61 @@ def test_native_traction_vector_matches_single_envs_through_slip_terminations():
     ended = assert_same_as_single_envs(TractionControlVectorEnv(3, **options),
                                        [TractionControlEnv(**options) for _ in range(3)], 30, seed=7)
     assert ended >= 6
+
+
+# -- gymnasium's other autoreset modes --------------------------------------------------------------------------
+def test_same_step_mode_matches_gymnasiums_sync_vector_env_over_the_single_envs():
+    """SAME_STEP: the step that ends an episode returns the next episode's first observation, with the ended
+    one's last observation and info under final_obs / final_info, exactly as SyncVectorEnv does it."""
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    native = TractionControlVectorEnv(3, autoreset_mode="SameStep", **SHORT)
+    reference = SyncVectorEnv([lambda: TractionControlEnv(**SHORT) for _ in range(3)],
+                              autoreset_mode=AutoresetMode.SAME_STEP)
+    assert native.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    ours, _ = native.reset(seed=7)
+    theirs, _ = reference.reset(seed=7)
+    np.testing.assert_array_equal(ours, theirs)
+    native.action_space.seed(3)
+    finals = 0
+    for _ in range(30):
+        batch = native.action_space.sample()
+        ours, our_rewards, our_term, our_trunc, our_infos = native.step(batch)
+        theirs, their_rewards, their_term, their_trunc, their_infos = reference.step(batch)
+        np.testing.assert_array_equal(ours, theirs)
+        np.testing.assert_array_equal(our_rewards, their_rewards)
+        np.testing.assert_array_equal(our_term, their_term)
+        np.testing.assert_array_equal(our_trunc, their_trunc)
+        assert ("final_obs" in our_infos) == ("final_obs" in their_infos)
+        if "final_obs" in their_infos:
+            np.testing.assert_array_equal(our_infos["_final_obs"], their_infos["_final_obs"])
+            for i in np.flatnonzero(their_infos["_final_obs"]):
+                finals += 1
+                np.testing.assert_array_equal(our_infos["final_obs"][i], their_infos["final_obs"][i])
+                for key in ("peak_adhesion", "time", "creepage"):
+                    assert our_infos["final_info"][key][i] == their_infos["final_info"][key][i]
+        for key in ("time", "peak_adhesion"):
+            np.testing.assert_array_equal(our_infos[key], their_infos[key])
+    assert finals >= 3
+
+
+def test_disabled_mode_restarts_only_what_reset_mask_names():
+    env = AdhesionEstimationVectorEnv(2, autoreset_mode="Disabled", episode_seconds=0.3)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, _, truncated, _ = env.step(np.zeros(2, dtype=np.int64))
+    assert truncated.all()
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(2, dtype=np.int64))
+    observations, infos = env.reset(options={"reset_mask": np.array([True, False])})
+    assert infos["_time"].tolist() == [True, False] and infos["time"][0] == 0.0
+    with pytest.raises(gym.error.ResetNeeded):  # sub-environment 1 has still not been reset
+        env.step(np.zeros(2, dtype=np.int64))
+    env.reset(options={"reset_mask": np.array([False, True])})
+    _, _, _, truncated, _ = env.step(np.zeros(2, dtype=np.int64))
+    assert not truncated.any()
+
+
+def test_an_unknown_autoreset_mode_is_refused():
+    with pytest.raises(InputShapeError, match="autoreset_mode"):
+        AdhesionEstimationVectorEnv(2, autoreset_mode="sometimes", **SHORT)

@@ -1,12 +1,15 @@
 """wheelrail: real-time estimation of wheel-rail adhesion from a wheelset's lateral dynamics.
 
-The physics lives in one module per idea: :mod:`params` (wheelset parameters), :mod:`creep` (creep curves and
-the catalogue of rail conditions), :mod:`track` (irregularity spectra and synthesis), :mod:`plant` (the
-nonlinear wheelset, eqs. 1-9), :mod:`linear` (the small-signal models, eqs. 12-16) and :mod:`sensors`; the
-estimator in :mod:`filters`, :mod:`bank`, :mod:`residuals` and :mod:`imm` (the Bayesian multiple-model
-estimator); estimation from recorded data in :mod:`recording`, :mod:`estimate` and :mod:`calibration`; the
-environments in :mod:`config`, :mod:`scenario`, :mod:`fleet`, :mod:`observation`, :mod:`adhesion_env`,
-:mod:`traction_env` and :mod:`vector_env`, registered with gymnasium on import (:mod:`registration`).
+The package is built in layers, each a subpackage that imports only the ones below it (docs/architecture.md):
+
+* :mod:`wheelrail_env.physics`: wheelset parameters, creep curves and the rail-condition catalogue, track
+  irregularities, the nonlinear plant, the small-signal design models, the sensors;
+* :mod:`wheelrail_env.estimation`: the Kalman-Bucy filters, the multiple-model bank and its residuals, the IMM;
+* :mod:`wheelrail_env.recorded`: estimation from recorded data (CSV in, estimates out);
+* :mod:`wheelrail_env.envs`: the Gymnasium environments, registered with gymnasium on import;
+* :mod:`wheelrail_env.tools`: simulation, the paper's reproduction, plots and the command line.
+
+The names most users need are re-exported here.
 """
 
 from .envs.adhesion_env import AdhesionEstimationEnv
@@ -48,17 +51,73 @@ register_environments()
 __version__ = "0.1.0"
 
 __all__ = [
-    "PAPER_CURVES", "RAIL_CONDITIONS", "CreepCurve", "ExponentialCurve", "PolachCurve", "TabulatedCurve",
-    "creep_coefficients", "creep_curve", "creep_forces", "rail_condition", "InputShapeError", "ParameterError",
-    "SpeedRangeError", "UnknownConditionError", "WheelrailError", "DesignError", "InvalidSampleError", "BankOutput",
-    "BankSetup", "DesignPoint", "FilterBank", "KalmanBucyFilter", "design_bank", "design_filter", "paper_designs",
-    "reformulated_model", "small_signal_model", "WheelsetParams",
-    "WheelsetPlant", "max_stable_step", "state_derivative", "steady_traction_state", "Sensors", "SensorSpec",
-    "SimulationConfig", "simulate", "TrackProfile", "alignment_spectrum", "synthesise", "__version__",
-    "AdhesionEstimationEnv", "TractionControlEnv", "WheelRailVectorEnv", "AdhesionEstimationVectorEnv",
-    "TractionControlVectorEnv", "EnvConfig", "ConfigError", "make_config", "ADHESION_CLASS_NAMES",
-    "ADHESION_THRESHOLDS", "ENVIRONMENTS", "register_environments", "IMMEstimator", "IMMOutput", "ModelPeaks",
-    "estimate_adhesion", "AdhesionEstimator", "EstimateSeries", "EstimatorConfig", "Sample", "Recording",
-    "read_recording", "Calibration", "load_calibration", "RecordingError", "MissingColumnError", "UnknownUnitError",
-    "TimestampError", "CalibrationError",
+    "ADHESION_CLASS_NAMES",
+    "ADHESION_THRESHOLDS",
+    "AdhesionEstimationEnv",
+    "AdhesionEstimationVectorEnv",
+    "AdhesionEstimator",
+    "BankOutput",
+    "BankSetup",
+    "Calibration",
+    "CalibrationError",
+    "ConfigError",
+    "CreepCurve",
+    "DesignError",
+    "DesignPoint",
+    "ENVIRONMENTS",
+    "EnvConfig",
+    "EstimateSeries",
+    "EstimatorConfig",
+    "ExponentialCurve",
+    "FilterBank",
+    "IMMEstimator",
+    "IMMOutput",
+    "InputShapeError",
+    "InvalidSampleError",
+    "KalmanBucyFilter",
+    "MissingColumnError",
+    "ModelPeaks",
+    "PAPER_CURVES",
+    "ParameterError",
+    "PolachCurve",
+    "RAIL_CONDITIONS",
+    "Recording",
+    "RecordingError",
+    "Sample",
+    "SensorSpec",
+    "Sensors",
+    "SimulationConfig",
+    "SpeedRangeError",
+    "TabulatedCurve",
+    "TimestampError",
+    "TrackProfile",
+    "TractionControlEnv",
+    "TractionControlVectorEnv",
+    "UnknownConditionError",
+    "UnknownUnitError",
+    "WheelRailVectorEnv",
+    "WheelrailError",
+    "WheelsetParams",
+    "WheelsetPlant",
+    "__version__",
+    "alignment_spectrum",
+    "creep_coefficients",
+    "creep_curve",
+    "creep_forces",
+    "design_bank",
+    "design_filter",
+    "estimate_adhesion",
+    "load_calibration",
+    "make_config",
+    "max_stable_step",
+    "paper_designs",
+    "rail_condition",
+    "read_recording",
+    "reformulated_model",
+    "register_environments",
+    "simulate",
+    "small_signal_model",
+    "state_derivative",
+    "steady_traction_state",
+    "synthesise",
 ]

@@ -16,9 +16,9 @@ from .vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, W
 __all__ = [
     "ADHESION_CLASS_NAMES",
     "ADHESION_THRESHOLDS",
-    "ENVIRONMENTS",
     "AdhesionEstimationEnv",
     "AdhesionEstimationVectorEnv",
+    "ENVIRONMENTS",
     "EnvConfig",
     "TractionControlEnv",
     "TractionControlVectorEnv",

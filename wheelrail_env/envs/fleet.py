@@ -28,6 +28,7 @@ quantisation of v x decision_interval, 2 m at 20 m/s, against patches of hundred
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -71,20 +72,42 @@ def _largest_magnitude(signals: np.ndarray, channels: np.ndarray) -> np.ndarray:
     return out
 
 
+class DriveState(NamedTuple):
+    """Every wheelset's drive over one decision interval, as :func:`_drive` reads and updates it."""
+
+    demand: np.ndarray       # (B, ticks) the driver's demand per control tick, as adhesion (signed), -
+    tick: np.ndarray         # (B,) int64 each wheelset's current control tick, advanced by _drive
+    limit: np.ndarray        # (B,) the drive's own slip-protection multiplier, updated unless use_command
+    command: np.ndarray      # (B,) the multiplier in force: the agent's command, or ``limit``
+    use_command: bool        # whether ``command`` (TractionControl) or the drive's protection sets the torque
+    noise: np.ndarray        # (B, periods, 3) wheel-speed (left, right) and speed-reference noise, rad/s and m/s
+    speed_error: np.ndarray  # (B,) relative error of each wheelset's speed reference, -
+    measured: np.ndarray     # (B, 3) out: mean measured creepage left, right (-) and speed reference (m/s)
+    applied: np.ndarray      # (B,) out: mean applied torque, N m
+
+
+class DriveSettings(NamedTuple):
+    """The drive's constants (from EnvConfig and the wheelset's parameters)."""
+
+    wheel_radius: float      # r_o, m
+    torque_scale: float      # 2 N r_o: the torque of a demand of adhesion 1, N m
+    slip_threshold: float    # measured creepage beyond which the protection cuts, -
+    slip_cut: float          # factor applied to the limit on a cut, -
+    recovery_step: float     # recovery of the limit per control period, -
+
+
 @njit(cache=True)
-def _drive(plant_inputs, demand, tick, limit, command, use_command, drive_noise, speed_error, radius, torque_scale,
-           slip_threshold, slip_cut, recovery_step, measured, applied):
+def _drive(plant, drive, settings, torques, signals):
     """One decision interval of every wheelset's drive and plant, period by period (see the module docstring).
 
-    ``plant_inputs`` is WheelsetPlant.kernel_inputs for the whole interval (its torques are overwritten here,
-    its signals (B, n, S) filled); ``demand`` (B, ticks) is indexed by ``tick`` (B,), advanced here; ``limit``
-    (B,) is the slip protection's multiplier, updated here unless ``use_command`` (then ``command`` (B,) is
-    the multiplier). ``drive_noise`` (B, periods, 3) are standard normal draws already scaled to the wheel-speed
-    and reference noise; ``measured`` (B, 3) receives the mean measured creepages and speed reference, and
-    ``applied`` (B,) the mean torque. Returns the integrator's (status, step, wheelset).
+    ``plant`` is WheelsetPlant.kernel_arrays(); ``torques`` (control samples, B) are overwritten here and
+    ``signals`` (B, n, S) filled for the whole interval. ``drive`` (:class:`DriveState`): the demand is indexed
+    by the tick, advanced here; the limit is updated here unless ``use_command``. ``settings``:
+    :class:`DriveSettings`. Returns the integrator's (status, step, wheelset).
     """
-    (states, params, families, coefficients, torques, track_values, track_counts, track_inverse_spacing,
-     track_periodic, time_step, stiffness, signals) = plant_inputs
+    demand, tick, limit, command, use_command, drive_noise, speed_error, measured, applied = drive
+    radius, torque_scale, slip_threshold, slip_cut, recovery_step = settings
+    states = plant.states
     periods = drive_noise.shape[1]
     per = signals.shape[1] // periods
     last_tick = demand.shape[1] - 1
@@ -95,9 +118,7 @@ def _drive(plant_inputs, demand, tick, limit, command, use_command, drive_noise,
             multiplier = command[b] if use_command else limit[b]
             torques[:, b] = torque_scale * demand[b, min(tick[b], last_tick)] * multiplier
         start = period * per
-        status, done, which = integrate(states, params, families, coefficients, torques, track_values, track_counts,
-                                        track_inverse_spacing, track_periodic, time_step, stiffness,
-                                        signals[:, start:start + per])
+        status, done, which = integrate(plant, torques, signals[:, start:start + per])
         if status != 0:
             return status, start + done, which
         for b in range(states.shape[0]):
@@ -271,6 +292,10 @@ class WheelsetFleet:
         self._bias = np.array([config.sensors.gyro_bias, config.sensors.accel_bias])
         per_period = np.sqrt(config.control_samples)
         self._period_std = np.array([std["omega_left"], std["omega_right"], std["speed"]]) / per_period
+        self._drive_settings = DriveSettings(config.params.wheel_radius,
+                                             2.0 * config.params.normal_load * config.params.wheel_radius,
+                                             config.slip_threshold, config.slip_cut,
+                                             config.slip_recovery * config.control_interval)
         self._stale_peak = np.ones(self.batch_size, dtype=bool)
         self._speed_dependent = np.zeros(self.batch_size, dtype=bool)
         self._helper = WheelsetFleet(config, 1, warm_up_helper=False) if (
@@ -429,10 +454,9 @@ class WheelsetFleet:
         applied = np.empty(self.batch_size)
         use_command = command is not None
         multiplier = np.ascontiguousarray(command, dtype=np.float64) if use_command else episode["limit"]
-        status = _drive(self.plant.kernel_inputs(torques, signals), self._demand, episode["tick"], episode["limit"],
-                        multiplier, use_command, drive_noise, episode["speed_error"], c.params.wheel_radius,
-                        2.0 * c.params.normal_load * c.params.wheel_radius, c.slip_threshold, c.slip_cut,
-                        c.slip_recovery * c.control_interval, measured, applied)
+        drive = DriveState(self._demand, episode["tick"], episode["limit"], multiplier, use_command, drive_noise,
+                           episode["speed_error"], measured, applied)
+        status = _drive(self.plant.kernel_arrays(), drive, self._drive_settings, torques, signals)
         self.plant.check_status(*status)
         measurements = signals[:, :, _SENSOR_CHANNELS].transpose(1, 0, 2) + self._bias + inertial_noise
         if c.drop_fraction > 0.0:

@@ -1,15 +1,12 @@
 """Frames of the environments' ``render_mode="rgb_array"``: residual bars, the creep curve with the operating
-point, and the true against the estimated adhesion class (matplotlib, headless Agg backend)."""
+point, and the true against the estimated adhesion class (matplotlib, on a Figure of its own: no pyplot)."""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
-import numpy as np  # noqa: E402
-
-from .fleet import WheelsetFleet  # noqa: E402
+from .._figure import subplots
+from .fleet import WheelsetFleet
 
 #: Frame size, pixels (width, height).
 FRAME_SIZE = (960, 320)
@@ -20,7 +17,7 @@ def render_frame(fleet: WheelsetFleet, row: int, class_names: tuple[str, ...], e
     """An (height, width, 3) uint8 image of wheelset ``row``'s latest decision interval."""
     last = fleet.last
     curve = fleet.summary_curves[row]
-    figure, axes = plt.subplots(1, 3, figsize=(FRAME_SIZE[0] / _DPI, FRAME_SIZE[1] / _DPI), dpi=_DPI,
+    figure, axes = subplots(1, 3, figsize=(FRAME_SIZE[0] / _DPI, FRAME_SIZE[1] / _DPI), dpi=_DPI,
                                 constrained_layout=True)
     residuals = last.residuals[row]
     labels = fleet.bank.labels
@@ -50,5 +47,4 @@ def render_frame(fleet: WheelsetFleet, row: int, class_names: tuple[str, ...], e
     axes[2].set_title(f"adhesion class, t = {last.time[row]:.1f} s")
     figure.canvas.draw()
     frame = np.asarray(figure.canvas.buffer_rgba())[:, :, :3].copy()
-    plt.close(figure)
     return frame

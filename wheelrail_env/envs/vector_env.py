@@ -3,9 +3,18 @@
 ``gymnasium.make_vec("WheelRail/AdhesionEstimation-v0", num_envs=256)`` builds one (the ids' vector entry
 point); so does ``AdhesionEstimationVectorEnv(256, **options)``. Sub-environment i behaves exactly as a
 single environment reset with seed ``seed + i`` (gymnasium's convention) and then reset without a seed at
-each episode's end: same observations, rewards and infos, bit for bit (tests/test_vector_env.py). Episodes
-reset automatically in gymnasium's NEXT_STEP mode: the step after a sub-environment's episode ends returns
-that sub-environment's first observation of a new episode, with reward 0 and neither flag set.
+each episode's end: same observations, rewards and infos, bit for bit (tests/test_vector_env.py). The task
+logic (spaces, actions, rewards, termination) is the single environments' own task object (tasks.py).
+
+Episodes reset in any of gymnasium's autoreset modes (``autoreset_mode=``, https://farama.org/Vector-Autoreset-Mode):
+
+* ``NEXT_STEP`` (default): the step after a sub-environment's episode ends returns that sub-environment's
+  first observation of a new episode, with reward 0 and neither flag set;
+* ``SAME_STEP``: the step that ends an episode returns the new episode's first observation, its reward and
+  flags, and the ended episode's last observation and info in ``infos["final_obs"]`` (an object array) and
+  ``infos["final_info"]``, masked by ``_final_obs`` and ``_final_info``;
+* ``DISABLED``: nothing restarts by itself: ``reset(options={"reset_mask": mask})`` restarts the masked
+  sub-environments, and stepping one whose episode has ended raises ``gymnasium.error.ResetNeeded``.
 
 ``infos`` holds every key of the single environments' ``info`` as an array over sub-environments, with the
 ``_key`` masks of gymnasium's vector convention.
@@ -17,148 +26,168 @@ from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..errors import InputShapeError
-from .adhesion_env import (
-    class_names,
-    continuous_reward,
-    discrete_actions,
-    estimate_from_action,
-    estimation_reward,
-    truncated_now,
-)
-from .config import EnvConfig, adhesion_class, make_config
+from .config import EnvConfig, make_config
 from .fleet import WheelsetFleet
-from .observation import build_observations, observation_names, observation_space
-from .traction_env import multiplier_from_action, slip_event, traction_reward
+from .tasks import TASKS, make_task
 
-TASKS = ("adhesion", "traction")
+
+def _autoreset_mode(mode: Any) -> AutoresetMode:
+    """``mode`` as an AutoresetMode (from the enum or its string value); InputShapeError otherwise."""
+    try:
+        return mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
+    except ValueError:
+        valid = [m.value for m in AutoresetMode]
+        raise InputShapeError(f"autoreset_mode must be one of {valid}, got {mode!r}") from None
+
+
+def _row_mask(rows: Sequence[int] | np.ndarray, num_envs: int) -> np.ndarray:
+    """(num_envs,) boolean mask of ``rows`` (indices or a boolean mask); InputShapeError otherwise."""
+    indices = np.asarray(rows)
+    if indices.dtype == bool:
+        if indices.shape != (num_envs,):
+            raise InputShapeError(f"a row mask must have shape ({num_envs},), got {indices.shape}")
+        return indices.copy()
+    if indices.size and (not np.issubdtype(indices.dtype, np.integer) or indices.min() < 0
+                         or indices.max() >= num_envs):
+        raise InputShapeError(f"rows must be sub-environment indices in [0, {num_envs}), got {rows!r}")
+    mask = np.zeros(num_envs, dtype=bool)
+    mask[indices.reshape(-1)] = True
+    return mask
 
 
 class WheelRailVectorEnv(VectorEnv):
     """``num_envs`` wheelsets of one task ("adhesion" or "traction") in one fleet (see the module docstring)."""
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int, task: str = "adhesion", config: EnvConfig | None = None,
-                 render_mode: str | None = None, **options: Any) -> None:
+                 render_mode: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **options: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise InputShapeError(f"num_envs must be a positive integer, got {num_envs!r}")
         if task not in TASKS:
-            raise InputShapeError(f"task must be one of {TASKS}, got {task!r}")
+            raise InputShapeError(f"task must be one of {tuple(TASKS)}, got {task!r}")
         if render_mode is not None:
             raise gym.error.Error("the native vector environments do not render; render a single environment")
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.config = make_config(config, **options)
         self.num_envs = int(num_envs)
         self.task = task
         self.render_mode = None
-        drive = task == "traction"
-        self._drive = drive
-        self.single_observation_space = observation_space(self.config, drive=drive)
-        self.feature_names = observation_names(self.config, drive=drive)
-        self._bounds = (self.single_observation_space.low, self.single_observation_space.high)
-        if task == "adhesion" and self.config.action_type == "discrete":
-            self.single_action_space = spaces.Discrete(self.config.n_classes)
-        else:
-            self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self._task = make_task(task, self.config)
+        self.single_observation_space = self._task.observation_space
+        self.single_action_space = self._task.action_space
+        self.feature_names = self._task.feature_names
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.class_names = class_names(self.config)
+        self.class_names = self._task.class_names
         self._fleet = WheelsetFleet(self.config, self.num_envs)
         self._rngs: list[np.random.Generator] = []
-        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ended = np.zeros(self.num_envs, dtype=bool)  # episodes that ended at the last step
         self._started = False
 
     def reset(self, *, seed: int | Sequence[int | None] | None = None,
-              options: dict | None = None) -> tuple[np.ndarray, dict]:
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Begin new episodes: of every sub-environment, or with ``options={"reset_mask": mask}`` (a boolean
+        array of shape (num_envs,)) of the masked ones only, as gymnasium's vector environments do."""
         if seed is None or isinstance(seed, (int, np.integer)):
             seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise InputShapeError(f"give one seed per sub-environment ({self.num_envs}), got {len(seeds)}")
-        self._rngs = [seeding.np_random(s)[0] for s in seeds]
-        for i, rng in enumerate(self._rngs):
-            self._fleet.start(i, rng)
-        self._autoreset[:] = False
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,) or not mask.any():
+                raise InputShapeError(f"options['reset_mask'] must be a boolean array of shape ({self.num_envs},) "
+                                      f"with at least one True, got {options['reset_mask']!r}")
+            if not self._started and not mask.all():
+                raise gym.error.ResetNeeded("the first reset() must reset every sub-environment")
+        if mask.all():
+            self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        else:  # a sub-environment reset without a seed keeps its generator, as a single environment does
+            for i in np.flatnonzero(mask):
+                if seeds[i] is not None:
+                    self._rngs[i] = seeding.np_random(seeds[i])[0]
+        self._restart(mask)
+        self._ended[mask] = False
         self._started = True
-        return self._observe()
+        observations, infos = self._observe()
+        if not mask.all():
+            infos = {key: mask.copy() if key.startswith("_") else value for key, value in infos.items()}
+        return observations, infos
 
-    def _actions(self, actions: Any) -> np.ndarray:
-        if self.task == "adhesion" and self.config.action_type == "discrete":
-            return discrete_actions(actions, self.config.n_classes, (self.num_envs,))
-        values = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1) if np.size(actions) == \
-            self.num_envs else None
-        if values is None or not np.all(np.isfinite(values)):
-            raise InputShapeError(f"actions must be {self.num_envs} finite numbers in [-1, 1], got shape "
-                                  f"{np.shape(actions)}")
-        return values[:, 0]
-
-    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
-        values = self._actions(actions)
-        truth = self._fleet.last
-        extra: dict[str, np.ndarray] = {}
-        if self.task == "adhesion":
-            if self.config.action_type == "discrete":
-                estimated = values
-                rewards = estimation_reward(estimated, truth.adhesion_class, self.config)
-            else:
-                estimate = estimate_from_action(values)
-                estimated = adhesion_class(estimate, self.config.thresholds)
-                rewards = continuous_reward(estimate, truth.peak_adhesion, self.config)
-                extra["estimated_peak_adhesion"] = estimate
-            extra["estimated_class"] = np.asarray(estimated, dtype=np.int64)
-            summary = self._fleet.advance()
-            terminated = np.zeros(self.num_envs, dtype=bool)
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and self._ended.any():
+            raise gym.error.ResetNeeded(f"sub-environments {np.flatnonzero(self._ended).tolist()} have ended: "
+                                        "reset them with reset(options={'reset_mask': mask}) before step()")
+        values = self._task.parse_actions(actions, self.num_envs)
+        transition = self._task.step(self._fleet, values)
+        terminated = transition.terminated
+        truncated = self._task.truncated(self._fleet, terminated)
+        rewards = transition.rewards
+        final: dict[str, Any] = {}
+        if mode == AutoresetMode.NEXT_STEP:
+            restarted = self._ended.copy()  # these rows ended last step: they begin anew, and answered nothing
+            self._restart(restarted)
+            rewards = np.where(restarted, 0.0, rewards)
+            terminated = terminated & ~restarted
+            truncated = truncated & ~restarted
+            answered = ~restarted
         else:
-            summary = self._fleet.advance(multiplier_from_action(values))
-            rewards = traction_reward(summary, self.config)
-            terminated = slip_event(summary, self.config)
-        truncated = truncated_now(self._fleet) & ~terminated
-        restarted = self._autoreset.copy()  # these rows ended last step: they begin anew, and answered nothing
-        for i in np.flatnonzero(restarted):
-            self._fleet.start(int(i), self._rngs[i])
-        rewards = np.where(restarted, 0.0, rewards)
-        terminated = terminated & ~restarted
-        truncated = truncated & ~restarted
-        self._autoreset = terminated | truncated
+            answered = np.ones(self.num_envs, dtype=bool)
+            ended = terminated | truncated
+            if mode == AutoresetMode.SAME_STEP and ended.any():
+                final = self._final(ended, transition.extra)
+                self._restart(ended)
+        self._ended = terminated | truncated
         observations, infos = self._observe()
-        answered = ~restarted
-        for key, value in extra.items():
+        for key, value in transition.extra.items():
             infos[key] = value
             infos[f"_{key}"] = answered
-        return observations, rewards, terminated, truncated, infos
+        return observations, rewards, terminated, truncated, infos | final
 
-    def start_episodes(self, rows: Sequence[int] | np.ndarray) -> tuple[np.ndarray, dict]:
+    def _restart(self, rows: np.ndarray) -> None:
+        for i in np.flatnonzero(rows):
+            self._fleet.start(int(i), self._rngs[i])
+
+    def _final(self, ended: np.ndarray, extra: dict[str, np.ndarray]) -> dict[str, Any]:
+        """SAME_STEP's ``final_obs`` and ``final_info`` of the rows in ``ended``, before they restart."""
+        observations, infos = self._observe()
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(ended):
+            final_obs[i] = observations[i]
+        final_info = {key: value for key, value in (infos | extra).items() if not key.startswith("_")}
+        final_info |= {f"_{key}": ended.copy() for key in list(final_info)}
+        return {"final_obs": final_obs, "_final_obs": ended.copy(), "final_info": final_info,
+                "_final_info": ended.copy()}
+
+    def start_episodes(self, rows: Sequence[int] | np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """Begin new episodes now for sub-environments ``rows`` (indices or a boolean mask), from their own
         generators, instead of at the next step: what libraries that reset in the same step need
         (stable-baselines3's VecEnv, see agents/sb3_env.py). Returns every sub-environment's observation and
         infos, as :meth:`reset` does."""
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before start_episodes()")
-        indices = np.asarray(rows)
-        if indices.dtype == bool:
-            if indices.shape != (self.num_envs,):
-                raise InputShapeError(f"a row mask must have shape ({self.num_envs},), got {indices.shape}")
-            indices = np.flatnonzero(indices)
-        if indices.size and (not np.issubdtype(indices.dtype, np.integer) or indices.min() < 0
-                             or indices.max() >= self.num_envs):
-            raise InputShapeError(f"rows must be sub-environment indices in [0, {self.num_envs}), got {rows!r}")
-        for i in indices.reshape(-1):
-            self._fleet.start(int(i), self._rngs[i])
-            self._autoreset[i] = False
+        mask = _row_mask(rows, self.num_envs)
+        self._restart(mask)
+        self._ended[mask] = False
         return self._observe()
 
-    def _observe(self) -> tuple[np.ndarray, dict]:
-        observations = build_observations(self._fleet.last, self.config, self._bounds, drive=self._drive)
+    def _observe(self) -> tuple[np.ndarray, dict[str, Any]]:
+        observations, batch_info = self._task.observe(self._fleet)
         infos: dict[str, Any] = {}
-        for key, value in self._fleet.last.info(self.class_names, self.config.imm).items():
+        for key, value in batch_info.items():
             infos[key] = value
             infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
         return observations, infos
@@ -168,13 +197,13 @@ class AdhesionEstimationVectorEnv(WheelRailVectorEnv):
     """``num_envs`` AdhesionEstimation wheelsets in one fleet (the vector entry point of its ids)."""
 
     def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, render_mode: str | None = None,
-                 **options: Any) -> None:
-        super().__init__(num_envs, "adhesion", config, render_mode, **options)
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **options: Any) -> None:
+        super().__init__(num_envs, "adhesion", config, render_mode, autoreset_mode, **options)
 
 
 class TractionControlVectorEnv(WheelRailVectorEnv):
     """``num_envs`` TractionControl wheelsets in one fleet (the vector entry point of its ids)."""
 
     def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, render_mode: str | None = None,
-                 **options: Any) -> None:
-        super().__init__(num_envs, "traction", config, render_mode, **options)
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **options: Any) -> None:
+        super().__init__(num_envs, "traction", config, render_mode, autoreset_mode, **options)

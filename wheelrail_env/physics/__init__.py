@@ -17,14 +17,14 @@ from .sensors import Sensors, SensorSpec
 from .track import AlignmentSpectrum, TrackProfile, alignment_spectrum, synthesise
 
 __all__ = [
-    "PAPER_CURVES",
-    "RAIL_CONDITIONS",
     "AlignmentSpectrum",
     "CreepCurve",
     "ExponentialCurve",
     "LinearModel",
+    "PAPER_CURVES",
     "PlantOutput",
     "PolachCurve",
+    "RAIL_CONDITIONS",
     "RailCondition",
     "SensorSpec",
     "Sensors",

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 from numba import njit
@@ -171,10 +171,25 @@ def _rk4_combined(state, k1, k2, k3, k4, step):
             state[8] + sixth * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]))
 
 
+class PlantArrays(NamedTuple):
+    """A batch of B wheelsets as the compiled integrator reads it (:meth:`WheelsetPlant.kernel_arrays`)."""
+
+    states: np.ndarray                 # (B, N_STATES) state vectors, SI units in STATE_NAMES' order
+    params: np.ndarray                 # (B, len(PARAM_INDEX)) each wheelset's WheelsetParams.as_array()
+    families: np.ndarray               # (B,) int64 creep-curve family codes (creep.py FAMILY_*)
+    coefficients: np.ndarray           # (B, K) creep-curve coefficient vectors (CreepCurve.coefficients)
+    track_values: np.ndarray           # (B, L) lateral alignment y_t on each track's grid, m
+    track_counts: np.ndarray           # (B,) int64 grid points of each track
+    track_inverse_spacing: np.ndarray  # (B,) 1 / grid spacing, 1/m
+    track_periodic: np.ndarray         # (B,) bool: whether the track repeats
+    time_step: float                   # integration step, s
+    stiffness: np.ndarray              # (B,) stiffest_rate at 1 m/s, 1/s (sets the RK4 substeps)
+
+
 @njit(cache=True, fastmath=FAST)
-def integrate(states, params, families, coefficients, torques, track_values, track_counts, track_inverse_spacing,
-               track_periodic, time_step, stiffness, signals):
-    """Advance every wheelset by ``signals.shape[1]`` RK4 steps, recording signals at each step's start.
+def integrate(plant, torques, signals):
+    """Advance every wheelset of ``plant`` (:class:`PlantArrays`) by ``signals.shape[1]`` RK4 steps, recording
+    signals at each step's start.
 
     ``signals`` has shape (batch, n_steps, N_SIGNALS): each wheelset writes one contiguous block.
     ``torques[k, b]`` is held over step k. ``stiffness[b]`` is stiffest_rate at 1 m/s: a step is split into
@@ -187,6 +202,8 @@ def integrate(states, params, families, coefficients, torques, track_values, tra
     curves, so that the parametric families' code is exactly what it was before the tabulated family came
     (one kernel with three branches compiles them differently, at the last bits).
     """
+    (states, params, families, coefficients, track_values, track_counts, track_inverse_spacing, track_periodic,
+     time_step, stiffness) = plant
     n_steps = signals.shape[1]
     for b in range(states.shape[0]):
         if families[b] == FAMILY_TABULATED:
@@ -551,19 +568,20 @@ class WheelsetPlant:
             raise InputShapeError("torque must be finite (got NaN or infinity)")
         torques = np.ascontiguousarray(torques)
         signals = np.empty((self.batch_size, n_steps, N_SIGNALS))
-        self.check_status(*integrate(*self.kernel_inputs(torques, signals)))
+        self.check_status(*integrate(self.kernel_arrays(), torques, signals))
         time = self.time + self.time_step * np.arange(n_steps)
         self.time += self.time_step * n_steps
         return PlantOutput(time=time, signals=signals.transpose(1, 0, 2))
 
-    def kernel_inputs(self, torques: np.ndarray, signals: np.ndarray) -> tuple:
-        """The arguments of the compiled integrator :func:`integrate` for this plant, with ``torques``
-        (n_steps, batch) and the output ``signals`` (batch, n_steps, N_SIGNALS): for callers that drive the
-        plant from their own compiled loops (fleet.py), which then call :meth:`check_status` on its result.
-        Such callers keep ``time`` themselves; the plant's clock only counts :meth:`step`."""
-        return (self.state, self._param_matrix, self._families, self._coefficients, torques, self._track_values,
-                self._track_counts, self._track_inverse_spacing, self._track_periodic, self.time_step,
-                self._stiffness, signals)
+    def kernel_arrays(self) -> PlantArrays:
+        """This plant's arrays as the compiled integrator :func:`integrate` reads them (``integrate(arrays,
+        torques, signals)`` with ``torques`` (n_steps, batch) and the output ``signals`` (batch, n_steps,
+        N_SIGNALS)): for callers that drive the plant from their own compiled loops (fleet.py), which then call
+        :meth:`check_status` on its result. Such callers keep ``time`` themselves; the plant's clock only counts
+        :meth:`step`. The arrays are the plant's own: the integrator advances ``states`` in place."""
+        return PlantArrays(self.state, self._param_matrix, self._families, self._coefficients, self._track_values,
+                           self._track_counts, self._track_inverse_spacing, self._track_periodic, self.time_step,
+                           self._stiffness)
 
     def check_status(self, status: int, done: int, which: int) -> None:
         """Raise for the integrator's failure codes: SpeedRangeError, or FloatingPointError for a non-finite

@@ -1,22 +1,19 @@
-"""PNG figures: a simulation run, and the paper's residual figures (matplotlib, headless Agg backend)."""
+"""PNG figures: a simulation run, and the paper's residual figures (matplotlib, on a Figure of its own: no pyplot)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
-import numpy as np  # noqa: E402
-
-from .simulate import SimulationRecord  # noqa: E402
+from .._figure import subplots
+from .simulate import SimulationRecord
 
 
 def plot_simulation(record: SimulationRecord, path: Path) -> None:
     """Sensor signals over time, and the operating point travelling along the creep curve."""
     time = record.time
-    figure, axes = plt.subplots(3, 2, figsize=(12, 9), constrained_layout=True)
+    figure, axes = subplots(3, 2, figsize=(12, 9), constrained_layout=True)
     title = (f"{record.curve.name}: traction {record.config.traction:.0%} of peak, "
              f"{record.config.speed:g} m/s start, track {record.config.track}, seed {record.config.seed}")
     figure.suptitle(title)
@@ -64,13 +61,12 @@ def plot_simulation(record: SimulationRecord, path: Path) -> None:
     axis.legend(loc="lower right", fontsize=8)
 
     figure.savefig(path, dpi=110)
-    plt.close(figure)
 
 
 def plot_paper_figure(time: np.ndarray, residuals: np.ndarray, labels: tuple[str, ...], title: str, path: Path,
                       settle_seconds: float) -> None:
     """One of the paper's Figs. 6-9: each filter's normalised RMS residual over time."""
-    figure, axis = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
+    figure, axis = subplots(figsize=(9, 4.5), constrained_layout=True)
     for index, label in enumerate(labels):
         axis.plot(time, residuals[:, index], lw=1.0, label=label)
     axis.axvspan(0.0, settle_seconds, color="0.92", label="settling (not averaged)")
@@ -80,14 +76,13 @@ def plot_paper_figure(time: np.ndarray, residuals: np.ndarray, labels: tuple[str
     axis.set_title(title)
     axis.legend(loc="upper right", fontsize=8, ncol=3)
     figure.savefig(path, dpi=110)
-    plt.close(figure)
 
 
 def plot_table1(table: dict[str, list[float]], labels: tuple[str, ...], path: Path) -> None:
     """Table 1 as grouped bars: mean residual of each filter for each curve."""
     names = list(table)
     values = np.array([table[name] for name in names])
-    figure, axis = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+    figure, axis = subplots(figsize=(10, 4.5), constrained_layout=True)
     width = 0.8 / len(labels)
     for index, label in enumerate(labels):
         axis.bar(np.arange(len(names)) + (index - (len(labels) - 1) / 2) * width, values[:, index], width,
@@ -97,7 +92,6 @@ def plot_table1(table: dict[str, list[float]], labels: tuple[str, ...], path: Pa
     axis.set_title("Table 1: residual of each filter at the saturation region of each curve")
     axis.legend(fontsize=8)
     figure.savefig(path, dpi=110)
-    plt.close(figure)
 
 
 def plot_episode(record, path: Path) -> None:
@@ -105,7 +99,7 @@ def plot_episode(record, path: Path) -> None:
     traction and creepage with the operating region."""
     truth = record.truth
     time = truth["time"]
-    figure, axes = plt.subplots(3, 1, figsize=(13, 9), sharex=True, constrained_layout=True)
+    figure, axes = subplots(3, 1, figsize=(13, 9), sharex=True, constrained_layout=True)
     figure.suptitle(f"{record.env_id}, seed {record.seed}: total reward {record.rewards.sum():.1f}")
     changes = [0, *np.flatnonzero(truth["condition"][1:] != truth["condition"][:-1]) + 1]
     for axis in axes:
@@ -138,7 +132,6 @@ def plot_episode(record, path: Path) -> None:
     if axes[2].get_legend_handles_labels()[0]:
         axes[2].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     figure.savefig(path, dpi=100)
-    plt.close(figure)
 
 
 #: Most points a timeline draws; longer series are decimated for the figure only.
@@ -160,7 +153,7 @@ def plot_estimate(series, stretches, path: Path, title: str) -> None:
     if len(series) > TIMELINE_POINTS:
         series = series.decimate(duration / TIMELINE_POINTS)
     time = series.time
-    figure, axes = plt.subplots(3, 1, figsize=(12, 8.5), sharex=True, constrained_layout=True)
+    figure, axes = subplots(3, 1, figsize=(12, 8.5), sharex=True, constrained_layout=True)
     figure.suptitle(title)
     no_estimate = ~series.has_estimate
     missing = series.flag("gap") | series.flag("dropped")
@@ -198,4 +191,3 @@ def plot_estimate(series, stretches, path: Path, title: str) -> None:
     if axes[2].get_legend_handles_labels()[0]:
         axes[2].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     figure.savefig(path, dpi=100)
-    plt.close(figure)
