@@ -6,6 +6,7 @@ matplotlib's backend and torch alone."""
 from __future__ import annotations
 
 import ast
+import builtins
 import importlib
 import json
 import subprocess
@@ -152,3 +153,31 @@ def test_frames_and_figures_draw_without_pyplot(tmp_path):
             "print(frame.shape, 'matplotlib.pyplot' in sys.modules)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.split(")")[-1].strip() == "False"
+
+
+def test_every_exception_the_package_raises_is_a_wheelrail_error():
+    """Each ``raise Name(...)`` in the package names a WheelrailError subclass (module __getattr__'s
+    AttributeError is Python's protocol, not an error of ours)."""
+    from wheelrail_env.errors import WheelrailError
+
+    wrong = []
+    for path in MODULES:
+        name = module_name(path)
+        if name.endswith("__main__"):
+            continue
+        module = importlib.import_module(name)
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
+                func = node.exc.func
+                dotted = ast.unparse(func)
+                if dotted == "AttributeError" or not isinstance(func, (ast.Name, ast.Attribute)):
+                    continue
+                first, *rest = dotted.split(".")
+                target = getattr(module, first, getattr(builtins, first, None))
+                for part in rest:
+                    target = getattr(target, part, None)
+                if target is None:
+                    continue  # a method call such as entry.fail(...), checked by its own tests
+                if not (isinstance(target, type) and issubclass(target, WheelrailError)):
+                    wrong.append(f"{path.name}:{node.lineno} raises {dotted}")
+    assert not wrong

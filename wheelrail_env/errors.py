@@ -7,6 +7,8 @@ built-in exception a Python user would expect for that kind of mistake (``ValueE
 
 from __future__ import annotations
 
+from gymnasium import error as gym_error
+
 
 class WheelrailError(Exception):
     """Base class of every error raised on purpose by wheelrail."""
@@ -66,3 +68,15 @@ class TimestampError(RecordingError):
 class CalibrationError(WheelrailError, ValueError):
     """A calibration file (an IMM agent's agent.json, or {"log_mean": [...], "log_std": [...]}) cannot be read or
     does not fit the bank. The message names the file and the problem."""
+
+
+class NonFiniteStateError(WheelrailError, FloatingPointError):
+    """The simulated wheelset's state became NaN or infinite (a FloatingPointError, as numpy's)."""
+
+
+class ResetNeededError(WheelrailError, gym_error.ResetNeeded):
+    """An environment was stepped before reset() or after its episode ended (Gymnasium's ResetNeeded)."""
+
+
+class RenderModeError(WheelrailError, gym_error.Error):
+    """An environment was asked for a render mode it does not offer (a Gymnasium Error)."""

@@ -24,13 +24,12 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..errors import InputShapeError
+from ..errors import InputShapeError, RenderModeError, ResetNeededError
 from .config import EnvConfig, make_config
 from .fleet import WheelsetFleet
 from .tasks import TASKS, make_task
@@ -73,7 +72,7 @@ class WheelRailVectorEnv(VectorEnv):
         if task not in TASKS:
             raise InputShapeError(f"task must be one of {tuple(TASKS)}, got {task!r}")
         if render_mode is not None:
-            raise gym.error.Error("the native vector environments do not render; render a single environment")
+            raise RenderModeError("the native vector environments do not render; render a single environment")
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.config = make_config(config, **options)
@@ -109,7 +108,7 @@ class WheelRailVectorEnv(VectorEnv):
                 raise InputShapeError(f"options['reset_mask'] must be a boolean array of shape ({self.num_envs},) "
                                       f"with at least one True, got {options['reset_mask']!r}")
             if not self._started and not mask.all():
-                raise gym.error.ResetNeeded("the first reset() must reset every sub-environment")
+                raise ResetNeededError("the first reset() must reset every sub-environment")
         if mask.all():
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
         else:  # a sub-environment reset without a seed keeps its generator, as a single environment does
@@ -126,10 +125,10 @@ class WheelRailVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step()")
+            raise ResetNeededError("call reset() before step()")
         mode = self.autoreset_mode
         if mode == AutoresetMode.DISABLED and self._ended.any():
-            raise gym.error.ResetNeeded(f"sub-environments {np.flatnonzero(self._ended).tolist()} have ended: "
+            raise ResetNeededError(f"sub-environments {np.flatnonzero(self._ended).tolist()} have ended: "
                                         "reset them with reset(options={'reset_mask': mask}) before step()")
         values = self._task.parse_actions(actions, self.num_envs)
         transition = self._task.step(self._fleet, values)
@@ -178,7 +177,7 @@ class WheelRailVectorEnv(VectorEnv):
         (stable-baselines3's VecEnv, see agents/sb3_env.py). Returns every sub-environment's observation and
         infos, as :meth:`reset` does."""
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before start_episodes()")
+            raise ResetNeededError("call reset() before start_episodes()")
         mask = _row_mask(rows, self.num_envs)
         self._restart(mask)
         self._ended[mask] = False

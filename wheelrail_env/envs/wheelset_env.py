@@ -12,6 +12,7 @@ from typing import Any, ClassVar, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
+from ..errors import RenderModeError, ResetNeededError
 from .config import EnvConfig, make_config
 from .fleet import WheelsetFleet, single_info
 from .tasks import Task, Transition
@@ -20,7 +21,7 @@ from .tasks import Task, Transition
 def check_render_mode(render_mode: str | None, modes: list[str]) -> str | None:
     """``render_mode`` if it is None or one of ``modes``; gymnasium's Error otherwise."""
     if render_mode is not None and render_mode not in modes:
-        raise gym.error.Error(f"render_mode must be one of {modes} or None, got {render_mode!r}")
+        raise RenderModeError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
     return render_mode
 
 
@@ -54,7 +55,7 @@ class WheelsetEnv(gym.Env[np.ndarray, Any]):
 
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._started:
-            raise gym.error.ResetNeeded("call reset() before step()")
+            raise ResetNeededError("call reset() before step()")
         transition: Transition = self.task.step(self._fleet, self.task.parse_actions(action))
         terminated = transition.terminated
         truncated = self.task.truncated(self._fleet, terminated)

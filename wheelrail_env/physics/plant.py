@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from .._jit import FAST
-from ..errors import InputShapeError, ParameterError, SpeedRangeError
+from ..errors import InputShapeError, NonFiniteStateError, ParameterError, SpeedRangeError
 from .conditions import creep_curve
 from .creep import FAMILY_TABULATED, N_COEFFICIENTS, CreepCurve, selected_secant
 from .params import MAX_SPEED, MIN_SPEED, PARAM_INDEX, WheelsetParams
@@ -584,13 +584,13 @@ class WheelsetPlant:
                            self._stiffness)
 
     def check_status(self, status: int, done: int, which: int) -> None:
-        """Raise for the integrator's failure codes: SpeedRangeError, or FloatingPointError for a non-finite
-        state, naming the wheelset and the step."""
+        """Raise for the integrator's failure codes: SpeedRangeError, or NonFiniteStateError (a
+        FloatingPointError) for a non-finite state, naming the wheelset and the step."""
         if status == _STATUS_SPEED:
             raise SpeedRangeError(self._speed_message(which, self.state[which, V]) +
                                   f" (reached after {done} steps)")
         if status == _STATUS_NONFINITE:
-            raise FloatingPointError(f"wheelset {which}: state became non-finite after {done} steps")
+            raise NonFiniteStateError(f"wheelset {which}: state became non-finite after {done} steps")
 
 
 def _flat_track() -> TrackProfile:
