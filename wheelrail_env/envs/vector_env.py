@@ -3,7 +3,7 @@
 ``gymnasium.make_vec("WheelRail/AdhesionEstimation-v0", num_envs=256)`` builds one (the ids' vector entry
 point); so does ``AdhesionEstimationVectorEnv(256, **options)``. Sub-environment i behaves exactly as a
 single environment reset with seed ``seed + i`` (gymnasium's convention) and then reset without a seed at
-each episode's end: same observations, rewards and infos, bit for bit (tests/test_vector_env.py). The task
+each episode's end: same observations, rewards and infos, bit for bit (tests/envs/test_vector_env.py). The task
 logic (spaces, actions, rewards, termination) is the single environments' own task object (tasks.py).
 
 Episodes reset in any of gymnasium's autoreset modes (``autoreset_mode=``, https://farama.org/Vector-Autoreset-Mode):

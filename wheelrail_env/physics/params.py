@@ -57,7 +57,7 @@ class WheelsetParams:
     yaw_stiffness: float = 1.0e7
     """k_w, N m/rad: yaw stiffness of the primary longitudinal suspension, 2 k_x b^2 with k_x = 5 MN/m per
     axlebox and b = 1.0 m half the axlebox spacing [M]. With it the eq. 14 wheelset is stable up to about
-    120 m/s at dry-rail creep coefficients, above MAX_SPEED (checked in tests/test_linear.py)."""
+    120 m/s at dry-rail creep coefficients, above MAX_SPEED (checked in tests/physics/test_linear.py)."""
     wheel_inertia_left: float = 100.0
     """I_L, kg m^2: spin inertia of the left wheel with its half of the axle [H]."""
     wheel_inertia_right: float = 100.0

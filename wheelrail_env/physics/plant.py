@@ -338,7 +338,7 @@ def stiffest_rate(params: WheelsetParams, curve: CreepCurve | str, speed: float)
     d(lambda_xL, lambda_xR)/dt = -(g / v) M (lambda_xL, lambda_xR) with M's rows summing in absolute value to
     r_o^2 / I + 2 L_g^2 / I_w + 2 / M_v (Gershgorin), and the lateral creepage through lateral motion at
     2 g / (m_w v). The bound is the larger of the two; at 20 m/s on the default wheelset and curve C_A it is
-    about 2,250 1/s, within 4 % of the numerical Jacobian's fastest eigenvalue (tests/test_plant.py).
+    about 2,250 1/s, within 4 % of the numerical Jacobian's fastest eigenvalue (tests/physics/test_plant.py).
     """
     curve = creep_curve(curve)
     creep_stiffness = params.normal_load * curve.max_slope(speed)

@@ -117,7 +117,7 @@ def test_command_refuses_an_unknown_filter3_curve(tmp_path, capsys):
 
 
 def test_evaluate_paper_option_runs_the_reproduction(tmp_path):
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     completed = subprocess.run([sys.executable, str(root / "evaluate.py"), "--paper", "--out", str(tmp_path),
                                 "--seconds", "6", "--repeats", "1", "--no-plot"], capture_output=True, text=True,
                                cwd=root, timeout=300)

@@ -10,7 +10,7 @@ import pytest
 from agents import load_agent
 from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv
 
-MODELS = sorted(p for p in (Path(__file__).resolve().parents[1] / "models").glob("*") if (p / "agent.json").exists())
+MODELS = sorted(p for p in (Path(__file__).resolve().parents[2] / "models").glob("*") if (p / "agent.json").exists())
 
 
 def test_every_trained_kind_is_shipped():

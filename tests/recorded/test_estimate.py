@@ -377,5 +377,5 @@ def test_bad_demand_bands_are_refused(document, message):
 
 
 def test_the_shipped_imm_agent_is_a_calibration_with_bands():
-    calibration = load_calibration(Path(__file__).resolve().parents[1] / "models" / "imm")
+    calibration = load_calibration(Path(__file__).resolve().parents[2] / "models" / "imm")
     assert calibration.demand_edges and len(calibration.band_peaks) == len(calibration.demand_edges) + 1

@@ -16,7 +16,7 @@ import pytest
 from wheelrail_env.physics.conditions import RAIL_CONDITIONS
 from wheelrail_env.tools.cli import main
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
