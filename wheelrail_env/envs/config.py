@@ -251,22 +251,34 @@ def _is_number(value: object) -> bool:
         and math.isfinite(value)
 
 
+#: Upper bounds that keep an episode's arrays to a few tens of MB per wheelset (docs/environments.md, "Options"):
+#: an hour of running is 108 km of synthesised track at 30 m/s.
+MAX_EPISODE_SECONDS = 3600.0
+MAX_WARMUP_SECONDS = 60.0
+MAX_WINDOW_SECONDS = 60.0
+MAX_DECISION_INTERVAL = 10.0
+#: Shortest contamination patch, m: the patch boundary is quantised to v x decision_interval anyway.
+MIN_PATCH_LENGTH = 1.0
+
+
 def _check_time(c: EnvConfig) -> None:
     _require(_is_number(c.time_step) and 0.0 < c.time_step <= MAX_TIME_STEP, "time_step", c.time_step,
              f"must lie in (0, {MAX_TIME_STEP}] s")
     for name in ("decision_interval", "control_interval"):
         value = getattr(c, name)
-        _require(_is_number(value) and value > 0.0, name, value, "must be a positive number of seconds")
+        _require(_is_number(value) and 0.0 < value <= MAX_DECISION_INTERVAL, name, value,
+                 f"must be a positive number of seconds, at most {MAX_DECISION_INTERVAL:g}")
         samples = value / c.time_step
         _require(abs(samples - round(samples)) < 1e-6 and round(samples) >= 1, name, value,
                  f"must be a whole number of time steps ({c.time_step} s)")
     ratio = c.decision_interval / c.control_interval
-    _require(abs(ratio - round(ratio)) < 1e-6, "control_interval", c.control_interval,
+    _require(round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-6, "control_interval", c.control_interval,
              f"must divide decision_interval ({c.decision_interval} s)")
-    _require(_is_number(c.episode_seconds) and c.episode_seconds >= c.decision_interval, "episode_seconds",
-             c.episode_seconds, "must be at least one decision interval")
-    _require(_is_number(c.warmup_seconds) and c.warmup_seconds >= 0.0, "warmup_seconds", c.warmup_seconds,
-             "must be >= 0 s")
+    _require(_is_number(c.episode_seconds) and c.decision_interval <= c.episode_seconds <= MAX_EPISODE_SECONDS,
+             "episode_seconds", c.episode_seconds,
+             f"must be at least one decision interval and at most {MAX_EPISODE_SECONDS:g} s")
+    _require(_is_number(c.warmup_seconds) and 0.0 <= c.warmup_seconds <= MAX_WARMUP_SECONDS, "warmup_seconds",
+             c.warmup_seconds, f"must lie in [0, {MAX_WARMUP_SECONDS:g}] s")
 
 
 def _check_choices(c: EnvConfig) -> None:
@@ -292,7 +304,7 @@ def _check_range(c: EnvConfig, name: str, low: float, high: float) -> None:
 
 
 def _check_ranges(c: EnvConfig) -> None:
-    _check_range(c, "patch_length", 1e-3, math.inf)
+    _check_range(c, "patch_length", MIN_PATCH_LENGTH, math.inf)
     _check_range(c, "speed_range", MIN_SPEED, MAX_SPEED)
     _check_range(c, "noise_range", 0.0, 100.0)
     _check_range(c, "demand_phase_seconds", 1e-3, math.inf)
@@ -350,7 +362,8 @@ def _check_scalars(c: EnvConfig) -> None:
     _require(_is_number(c.slip_cut) and 0.0 <= c.slip_cut < 1.0, "slip_cut", c.slip_cut, "must lie in [0, 1)")
     _require(c.band_limit is None or (_is_number(c.band_limit) and 0.0 < c.band_limit < 0.5 / c.time_step),
              "band_limit", c.band_limit, "must be None or a frequency below the Nyquist frequency")
-    _require(c.window >= c.time_step, "window", c.window, "must hold at least one sample")
+    _require(c.time_step <= c.window <= MAX_WINDOW_SECONDS, "window", c.window,
+             f"must hold at least one sample and last at most {MAX_WINDOW_SECONDS:g} s")
     _require(isinstance(c.imm, (bool, np.bool_)), "imm", c.imm, "must be True or False")
     _require(_is_number(c.imm_switch_rate) and c.imm_switch_rate >= 0.0, "imm_switch_rate", c.imm_switch_rate,
              "must be a rate >= 0 (1/s)")

@@ -27,6 +27,7 @@ quantisation of v x decision_interval, 2 m at 20 m/s, against patches of hundred
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
@@ -38,8 +39,8 @@ from ..estimation.filters import KalmanBucyFilter, bank_designs
 from ..estimation.imm import IMMEstimator
 from ..physics.creep import CreepCurve
 from ..physics.plant import N_STATES, OMEGA_L, OMEGA_R, SIGNAL_NAMES, V, WheelsetPlant, X, Y, integrate
-from .config import REGIONS, SATURATION_UTILISATION, EnvConfig, adhesion_class
-from .scenario import Scenario, draw_scenario
+from .config import REGIONS, SATURATION_UTILISATION, ConfigError, EnvConfig, adhesion_class
+from .scenario import TRACK_SPACING, Scenario, draw_scenario, track_length
 
 _SIGNAL = {name: i for i, name in enumerate(SIGNAL_NAMES)}
 _SENSOR_CHANNELS = [_SIGNAL["yaw_rate"], _SIGNAL["lateral_accel"]]
@@ -229,6 +230,34 @@ def single_info(batch_info: dict[str, np.ndarray], row: int = 0) -> dict[str, ob
         item = value[row]
         out[key] = item.item() if isinstance(item, np.generic) else item
     return out
+
+
+def wheelset_bytes(config: EnvConfig) -> int:
+    """Bytes a fleet holds per wheelset for ``config``, an upper estimate: the episode's track (plant and
+    scenario copies) and demand, the bank's (and IMM's) residual windows, a decision's signals and the buffered
+    sensor noise, plus a fixed 64 KiB for the designs and Python objects (measured: about 520 KB at the
+    defaults, traced peak, against 460 KB estimated)."""
+    track_samples = track_length(config, config.speed_range[1]) / TRACK_SPACING
+    ticks = (config.warmup_seconds + config.episode_seconds) / config.control_interval + 1
+    window = config.window / config.time_step
+    channels = 5 * 2 * (2 if config.imm else 1)  # (filters + measurement) x sensors, per estimator
+    noise = NoiseStream.BUFFERED_INTERVALS * (2 * config.decision_samples + 3)
+    floats = 2 * track_samples + 2 * ticks + channels * window + 12 * config.decision_samples + noise
+    return int(8 * floats) + 64 * 1024
+
+
+def check_fleet_memory(config: EnvConfig, batch_size: int, option: str = "num_envs") -> None:
+    """ConfigError naming ``option`` when ``batch_size`` wheelsets of ``config`` would need more than half of
+    this machine's physical memory (wheelset_bytes); checked before anything is allocated."""
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not a POSIX system: no check
+        return
+    needed = wheelset_bytes(config) * batch_size
+    if needed > physical / 2:
+        raise ConfigError(f"{option}={batch_size} needs about {needed / 1e9:.1f} GB for these options "
+                          f"({wheelset_bytes(config) / 1e6:.2f} MB per wheelset: episode_seconds, window, "
+                          f"speed_range), more than half of this machine's {physical / 1e9:.1f} GB; use fewer")
 
 
 class NoiseStream:

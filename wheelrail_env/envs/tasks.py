@@ -111,17 +111,21 @@ def discrete_actions(actions: Any, n_classes: int, shape: tuple[int, ...] = ()) 
 
 
 def continuous_actions(actions: Any, num_envs: int | None) -> np.ndarray:
-    """(B,) float64 values of continuous actions: one finite number for a single environment (``num_envs``
-    None), one per sub-environment otherwise; InputShapeError else."""
-    if num_envs is None:
-        value = np.asarray(actions, dtype=np.float64).reshape(-1)
-        if value.shape != (1,) or not np.isfinite(value[0]):
-            raise InputShapeError(f"action must be one finite number in [-1, 1], got {actions!r}")
-        return value
-    values = np.asarray(actions, dtype=np.float64).reshape(num_envs, -1) if np.size(actions) == num_envs else None
-    if values is None or not np.all(np.isfinite(values)):
-        raise InputShapeError(f"actions must be {num_envs} finite numbers in [-1, 1], got shape {np.shape(actions)}")
-    return values[:, 0]
+    """(B,) float64 values of continuous actions in the space ``Box(-1, 1, (1,))``: of shape (1,) for a single
+    environment (``num_envs`` None), (num_envs, 1) for a vector. Every action outside the space, whether of
+    another shape, NaN, infinite or beyond [-1, 1], raises InputShapeError: none is reshaped or clipped."""
+    shape = (1,) if num_envs is None else (num_envs, 1)
+    try:
+        values = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        values = None
+    if values is None or values.shape != shape or not np.all(np.isfinite(values)) \
+            or not np.all(np.abs(values.astype(np.float32)) <= 1.0):
+        raise InputShapeError(f"actions must be finite numbers in [-1, 1] of shape {shape} (the action space), "
+                              f"got {actions!r}" if np.size(actions) < 8 else
+                              f"actions must be finite numbers in [-1, 1] of shape {shape} (the action space), "
+                              f"got shape {np.shape(actions)}")
+    return values.reshape(-1)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -31,7 +31,8 @@ from gymnasium.vector.utils import batch_space
 
 from ..errors import InputShapeError, RenderModeError, ResetNeededError
 from .config import EnvConfig, make_config
-from .fleet import WheelsetFleet
+from .contract import check_seed
+from .fleet import WheelsetFleet, check_fleet_memory
 from .tasks import TASKS, make_task
 
 
@@ -76,6 +77,7 @@ class WheelRailVectorEnv(VectorEnv):
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.config = make_config(config, **options)
+        check_fleet_memory(self.config, int(num_envs))
         self.num_envs = int(num_envs)
         self.task = task
         self.render_mode = None
@@ -96,9 +98,14 @@ class WheelRailVectorEnv(VectorEnv):
         """Begin new episodes: of every sub-environment, or with ``options={"reset_mask": mask}`` (a boolean
         array of shape (num_envs,)) of the masked ones only, as gymnasium's vector environments do."""
         if seed is None or isinstance(seed, (int, np.integer)):
-            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+            first = check_seed(seed)
+            seeds = [None if first is None else first + i for i in range(self.num_envs)]
         else:
-            seeds = list(seed)
+            try:
+                seeds = [check_seed(s) for s in seed]
+            except TypeError:
+                raise InputShapeError(f"seed must be an integer, a sequence of integers or None, got {seed!r}") \
+                    from None
             if len(seeds) != self.num_envs:
                 raise InputShapeError(f"give one seed per sub-environment ({self.num_envs}), got {len(seeds)}")
         mask = np.ones(self.num_envs, dtype=bool)

@@ -12,17 +12,11 @@ from typing import Any, ClassVar, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from ..errors import RenderModeError, ResetNeededError
+from ..errors import ResetNeededError
 from .config import EnvConfig, make_config
+from .contract import check_render_mode, check_seed
 from .fleet import WheelsetFleet, single_info
 from .tasks import Task, Transition
-
-
-def check_render_mode(render_mode: str | None, modes: list[str]) -> str | None:
-    """``render_mode`` if it is None or one of ``modes``; gymnasium's Error otherwise."""
-    if render_mode is not None and render_mode not in modes:
-        raise RenderModeError(f"render_mode must be one of {modes} or None, got {render_mode!r}")
-    return render_mode
 
 
 class WheelsetEnv(gym.Env[np.ndarray, Any]):
@@ -42,13 +36,15 @@ class WheelsetEnv(gym.Env[np.ndarray, Any]):
         self.class_names = self.task.class_names
         self._fleet = WheelsetFleet(self.config, 1)
         self._started = False
+        self._ended = False
         self._estimate: int | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=check_seed(seed))
         self._fleet.start(0, self.np_random)
         self._started = True
+        self._ended = False
         self._estimate = None
         observations, info = self.task.observe(self._fleet)
         return observations[0], single_info(info)
@@ -56,9 +52,12 @@ class WheelsetEnv(gym.Env[np.ndarray, Any]):
     def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         if not self._started:
             raise ResetNeededError("call reset() before step()")
+        if self._ended:
+            raise ResetNeededError("the episode has ended (terminated or truncated): call reset() before step()")
         transition: Transition = self.task.step(self._fleet, self.task.parse_actions(action))
         terminated = transition.terminated
         truncated = self.task.truncated(self._fleet, terminated)
+        self._ended = bool(terminated[0] or truncated[0])
         observations, batch_info = self.task.observe(self._fleet)
         info = single_info(batch_info | transition.extra)
         if "estimated_class" in info:
