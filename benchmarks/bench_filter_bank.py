@@ -1,28 +1,37 @@
 """Speed of the four-filter bank against a straightforward loop of filterpy KalmanFilter objects, and of the IMM
-(imm.py) against filterpy's IMMEstimator on the same four models.
+(imm.py) against filterpy's IMMEstimator on the same four models, in the same process.
 
-Prints figures; asserts nothing. Run: ``python benchmarks/bench_filter_bank.py [--samples 2000] [--batch 256]``.
-Both sides process the same nonlinear-plant record (C_C at 90 % of its peak, FRA class 4, default sensors,
-1 kHz). filterpy runs predict() and update() of four KalmanFilter objects per sample; our bank also keeps the
-band-limited moving-window residuals. Targets (issue #3): at least 100 x filterpy, and 10,000 x real time for
-one wheelset at 1 kHz.
+Prints figures; asserts nothing. Run: ``python benchmarks/bench_filter_bank.py [--quick] [--samples 2000]
+[--batch 256] [--repeats 5]``. Both sides process the same nonlinear-plant record (C_C at 90 % of its peak,
+FRA class 4, default sensors, 1 kHz). filterpy runs predict() and update() of four KalmanFilter objects per
+sample; our bank also keeps the band-limited moving-window residuals. Absolute speeds differ 2-3x between
+machines of the same kind, so every figure is set against filterpy measured alongside: rounds alternate ours
+and filterpy, each side keeps its best round, and the ratio leads; the absolute figures (samples per second,
+x real time at 1 kHz) are printed beside the machine. Targets (issue #3): at least 100 x filterpy, and
+10,000 x real time for one wheelset at 1 kHz.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
-from filterpy.kalman import IMMEstimator as FilterpyIMM
-from filterpy.kalman import KalmanFilter
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _speed  # noqa: E402
+from _speed import interleaved_best, machine_line, ratio_text, table  # noqa: E402
 
-from wheelrail_env.estimation.bank import FilterBank
-from wheelrail_env.estimation.filters import design_bank
-from wheelrail_env.estimation.imm import IMMEstimator, posterior_covariance
-from wheelrail_env.tools.simulate import SimulationConfig, simulate
+_speed.one_blas_thread()  # before numpy loads: one thread everywhere (see _speed.py)
+
+import numpy as np  # noqa: E402
+from filterpy.kalman import IMMEstimator as FilterpyIMM  # noqa: E402
+from filterpy.kalman import KalmanFilter  # noqa: E402
+
+from wheelrail_env.estimation.bank import FilterBank  # noqa: E402
+from wheelrail_env.estimation.filters import design_bank  # noqa: E402
+from wheelrail_env.estimation.imm import IMMEstimator, posterior_covariance  # noqa: E402
+from wheelrail_env.tools.simulate import SimulationConfig, simulate  # noqa: E402
 
 
 def record(seconds: float) -> np.ndarray:
@@ -47,20 +56,21 @@ def filterpy_rate(measurements: np.ndarray) -> float:
     return len(measurements) / (time.perf_counter() - start)
 
 
-def bank_rate(measurements: np.ndarray, batch: int = 1, chunk: int | None = None, repeats: int = 5) -> float:
-    """Best-of-``repeats`` samples per second per wheelset of our bank, ``chunk`` samples per call."""
+def bank_run(measurements: np.ndarray, batch: int = 1, chunk: int | None = None):
+    """A callable: one timed pass of our bank over ``measurements`` on ``batch`` wheelsets, ``chunk`` samples per
+    call -> samples per second per wheelset."""
     streams = np.repeat(measurements[:, None, :], batch, axis=1)
     bank = FilterBank(batch_size=batch)
     bank.run(streams[:10])  # compile (or load the cache) outside the timing
     chunk = chunk or len(measurements)
-    best = np.inf
-    for _ in range(repeats):
+
+    def run() -> float:
         bank.reset()
         start = time.perf_counter()
         for first in range(0, len(measurements), chunk):
             bank.run(streams[first:first + chunk])
-        best = min(best, time.perf_counter() - start)
-    return len(measurements) / best
+        return len(measurements) / (time.perf_counter() - start)
+    return run
 
 
 def filterpy_imm_rate(measurements: np.ndarray) -> float:
@@ -80,52 +90,87 @@ def filterpy_imm_rate(measurements: np.ndarray) -> float:
     return len(measurements) / (time.perf_counter() - start)
 
 
-def imm_rate(measurements: np.ndarray, batch: int = 1, repeats: int = 5) -> float:
-    """Best-of-``repeats`` samples per second of our IMM on ``batch`` wheelsets at once (each wheelset advances
-    that many samples per second), the whole record in one call."""
+def imm_run(measurements: np.ndarray, batch: int = 1):
+    """A callable: one timed pass of our IMM over ``measurements`` on ``batch`` wheelsets -> samples per second
+    per wheelset."""
     streams = np.repeat(measurements[:, None, :], batch, axis=1)
     imm = IMMEstimator(batch_size=batch)
     imm.run(streams[:10])  # compile (or load the cache) outside the timing
-    best = np.inf
-    for _ in range(repeats):
+
+    def run() -> float:
         imm.reset()
         start = time.perf_counter()
         imm.run(streams)
-        best = min(best, time.perf_counter() - start)
-    return len(measurements) / best
+        return len(measurements) / (time.perf_counter() - start)
+    return run
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=2000, help="samples of the filterpy comparison")
+    parser.add_argument("--samples", type=int, default=2000, help="samples of the filterpy comparisons")
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the real-time measurements, s")
-    parser.add_argument("--batch", type=int, default=256, help="wheelsets in the batched measurement")
-    args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores visible; numba runs "
-          "the bank on one thread; four filters, 1 s window, 20 Hz band limit; best of 5")
+    parser.add_argument("--batch", type=int, default=256, help="wheelsets in the batched bank measurement")
+    parser.add_argument("--imm-batch", type=int, default=64, help="wheelsets in the batched IMM measurement")
+    parser.add_argument("--repeats", type=int, default=5, help="rounds, ours and filterpy alternating")
+    parser.add_argument("--quick", action="store_true", help="a few seconds in all: checks that the script runs")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.samples, args.seconds, args.batch, args.imm_batch, args.repeats = 200, 2.0, 8, 8, 1
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    print(machine_line("numba runs the bank on one thread"))
+    print(f"four filters, 1 s window, 20 Hz band limit, 1 kHz samples; rounds alternate ours and filterpy, best of "
+          f"{args.repeats} each")
+    print()
     data = record(max(args.seconds, args.samples / 1000.0))
     same = data[:args.samples]
-    ours = bank_rate(same)
-    theirs = filterpy_rate(same)
-    print(f"same {args.samples} samples: bank {ours:12,.0f} samples/s, filterpy loop {theirs:10,.0f} samples/s, "
-          f"ratio {ours / theirs:8,.0f} x (target >= 100)")
     long = data[:int(args.seconds * 1000)]
+    batch_record = long[:10_000]
+    best = interleaved_best({
+        "filterpy": lambda: filterpy_rate(same),
+        "same": bank_run(same),
+        None: bank_run(long),
+        1000: bank_run(long, chunk=1000),
+        100: bank_run(long, chunk=100),
+        "batch": bank_run(batch_record, batch=args.batch, chunk=100),
+    }, args.repeats)
+    reference = best["filterpy"]
+    loop = "loop of four filterpy `KalmanFilter`s, predict + update"
+    per_wheelset = f"{loop}, one wheelset after another"
+    rows = [[f"bank, same {args.samples:,} samples, one call", f"{best['same']:,.0f} samples/s", loop,
+             f"{reference:,.0f} samples/s", ratio_text(best["same"], reference)]]
     for chunk in (None, 1000, 100):
-        rate = bank_rate(long, chunk=chunk)
-        label = "one call" if chunk is None else f"{chunk} samples per call"
-        print(f"one wheelset, {args.seconds:g} s record, {label:22s}: {rate / 1000:10,.0f} x real time "
-              "(target >= 10,000)")
-    batched = bank_rate(long[:10_000], batch=args.batch, chunk=100, repeats=3)
-    print(f"batch of {args.batch}, 10 s record, 100 samples per call: {batched / 1000:10,.0f} x real time per "
-          f"wheelset, {args.batch * batched / 1000:12,.0f} wheelset-seconds per second")
-    ours, theirs = imm_rate(same), filterpy_imm_rate(same)
-    print(f"IMM, same {args.samples} samples: ours {ours:12,.0f} samples/s, filterpy IMMEstimator {theirs:10,.0f} "
-          f"samples/s, ratio {ours / theirs:8,.0f} x")
-    batched = imm_rate(long[:10_000], batch=args.batch, repeats=3)
-    print(f"IMM, batch of {args.batch}, 10 s record: {batched / 1000:10,.0f} x real time per wheelset, "
-          f"{args.batch * batched / 1000:10,.0f} wheelset-seconds per second ({1e6 / (args.batch * batched):.2f} us "
-          "per sample and wheelset)")
+        label = "one call" if chunk is None else f"{chunk:,} samples per call"
+        rows.append([f"bank, one wheelset, {args.seconds:g} s record, {label}",
+                     f"{best[chunk] / 1000:,.0f}x real time", loop, f"{reference / 1000:,.1f}x real time",
+                     ratio_text(best[chunk], reference)])
+    wheelset_seconds = args.batch * best["batch"] / 1000
+    rows.append([f"bank, batch of {args.batch}, {len(batch_record) / 1000:g} s record, 100 samples per call",
+                 f"{wheelset_seconds:,.0f} wheelset-s per s ({best['batch'] / 1000:,.0f}x real time each)",
+                 per_wheelset, f"{reference / 1000:,.1f} wheelset-s per s",
+                 ratio_text(args.batch * best["batch"], reference)])
+    best = interleaved_best({
+        "filterpy": lambda: filterpy_imm_rate(same),
+        "same": imm_run(same),
+        "batch": imm_run(batch_record, batch=args.imm_batch),
+    }, args.repeats)
+    reference = best["filterpy"]
+    rows.append([f"IMM, same {args.samples:,} samples, one call", f"{best['same']:,.0f} samples/s",
+                 "filterpy `IMMEstimator` on the same four models", f"{reference:,.0f} samples/s",
+                 ratio_text(best["same"], reference)])
+    throughput = args.imm_batch * best["batch"]
+    rows.append([f"IMM, batch of {args.imm_batch}, {len(batch_record) / 1000:g} s record, one call",
+                 f"{throughput / 1000:,.0f} wheelset-s per s ({1e6 / throughput:.2f} µs per sample and wheelset)",
+                 "filterpy `IMMEstimator`, one wheelset after another", f"{reference / 1000:,.1f} wheelset-s per s",
+                 ratio_text(throughput, reference)])
+    table(["case", "ours (absolute, this machine)", "reference, same process", "reference", "ratio"], rows)
+    print()
+    print("targets (issue #3): 100x filterpy; 10,000x real time for one wheelset at 1 kHz")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
