@@ -1,88 +1,144 @@
-"""Speed of the environments: decisions (env steps) per second and the matching real-time factor.
+"""Speed of the environments, as ratios against Gymnasium's own environments stepped the same way in the same
+process, and of the native vector form against Gymnasium's SyncVectorEnv of the same environment.
 
-Prints figures; asserts nothing. Run: ``python benchmarks/bench_env.py [--steps 2000] [--envs 256]``.
-Every figure is the best of ``--repeats`` runs of a random agent from a warm start (numba's cache loaded, the
-filter designs of the speed grid made), resets included as episodes end. One decision is 0.1 s of simulated
-time at 1 kHz (plant, sensors, drive, four-filter bank), so the real-time factor is steps/s x 0.1 per
-wheelset. Targets (issue #4), on one core: 1,000 steps/s for one environment, 20,000 vectorised.
+Prints figures; asserts nothing. Run: ``python benchmarks/bench_env.py [--quick] [--steps 1000] [--envs 256]``.
+Absolute speeds differ 2-3x between machines of the same kind, so every figure is set against a reference run
+alongside it: rounds alternate ours and the reference, and each side keeps its best round. Both sides are a
+random agent (``action_space.sample()``) from a warm start (numba's cache loaded, the filter designs of the
+speed grid made), resets included as episodes end:
+
+* one environment (``gymnasium.make``, with Gymnasium's default wrappers) against ``Pendulum-v1`` and
+  ``CartPole-v1`` made and stepped the same way;
+* ``SyncVectorEnv`` of 16 of ours against ``SyncVectorEnv`` of 16 ``Pendulum-v1``;
+* the native vector form of ``--envs`` wheelsets (``gymnasium.make_vec``) against ``SyncVectorEnv`` of the same
+  number of our environment: the native form's speed-up.
+
+Steps per second count sub-environment steps. A step of ours is 0.1 s of simulated time (100 plant steps of
+1 ms, sensors, drive and the four-filter bank at 1 kHz); one of Pendulum-v1 is 0.05 s and one of CartPole-v1
+0.02 s (one Euler step each), so the table also gives simulated seconds per wall second. Targets (issue #4), on
+one core: 1,000 steps/s for one environment, 20,000 vectorised.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
+import sys
 import time
+from pathlib import Path
 
-import gymnasium as gym
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _speed  # noqa: E402
+from _speed import interleaved_best, machine_line, ratio_text, table  # noqa: E402
 
-import wheelrail_env  # noqa: F401 - registers the ids
+_speed.one_blas_thread()  # before numpy loads: one thread everywhere (see _speed.py)
+
+import gymnasium as gym  # noqa: E402
+
+import wheelrail_env  # noqa: E402, F401 - registers the ids
 
 IDS = ("WheelRail/AdhesionEstimation-v0", "WheelRail/TractionControl-v0")
+#: Gymnasium's references and their simulated seconds per step (their ``dt`` and ``tau``).
+REFERENCE_STEP_SECONDS = {"Pendulum-v1": 0.05, "CartPole-v1": 0.02}
 
 
-def single_rate(env_id: str, steps: int, repeats: int) -> float:
-    """Steps per second of one gymnasium.make'd environment (with gymnasium's default wrappers)."""
+def single(env_id: str, steps: int):
+    """A callable: ``steps`` random steps of one ``gymnasium.make``'d environment, resetting as episodes end ->
+    steps per second. Made and warmed up (one untimed pass) here."""
     env = gym.make(env_id)
     env.action_space.seed(0)
     env.reset(seed=0)
-    for _ in range(steps):  # warm-up pass: designs of the speed grid, caches
-        if any(env.step(env.action_space.sample())[2:4]):
-            env.reset()
-    best = np.inf
-    for _ in range(repeats):
-        env.reset(seed=1)
+
+    def run() -> float:
         start = time.perf_counter()
         for _ in range(steps):
             if any(env.step(env.action_space.sample())[2:4]):
                 env.reset()
-        best = min(best, time.perf_counter() - start)
-    return steps / best
+        return steps / (time.perf_counter() - start)
+    run()
+    run.env = env
+    return run
 
 
-def vector_rate(env_id: str, num_envs: int, steps: int, repeats: int, mode: str | None) -> float:
-    """Sub-environment steps per second of a vector environment (``mode``: "sync", or None for the native)."""
+def vector(env_id: str, num_envs: int, steps: int, mode: str | None):
+    """A callable: ``steps`` random steps of a vector environment of ``num_envs`` (``mode`` "sync" for Gymnasium's
+    SyncVectorEnv, None for the environment's own vector form), its autoreset included -> sub-environment steps
+    per second. Made and warmed up (one untimed pass) here."""
     if mode is None:
         env = gym.make_vec(env_id, num_envs=num_envs)
     else:
         env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
     env.action_space.seed(0)
     env.reset(seed=0)
-    for _ in range(steps):
-        env.step(env.action_space.sample())
-    best = np.inf
-    for _ in range(repeats):
-        env.reset(seed=1)
+
+    def run() -> float:
         start = time.perf_counter()
         for _ in range(steps):
             env.step(env.action_space.sample())
-        best = min(best, time.perf_counter() - start)
-    env.close()
-    return num_envs * steps / best
+        return num_envs * steps / (time.perf_counter() - start)
+    run()
+    return run
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="steps of the single-environment runs")
-    parser.add_argument("--envs", type=int, default=256, help="wheelsets of the native vector form")
-    parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores visible; numba and the "
-          f"environments run on one thread; random agent, resets included; best of {args.repeats}")
-    print("| environment | form | steps/s | simulated s per s (all wheelsets) | real time, per wheelset | target |")
-    print("|---|---|---|---|---|---|")
-    for env_id in IDS:
-        name = env_id.split("/")[1]
-        rate = single_rate(env_id, args.steps, args.repeats)
-        print(f"| {name} | one env (gymnasium.make) | {rate:,.0f} | {0.1 * rate:,.0f} | {0.1 * rate:,.0f} x | "
-              "1,000 steps/s |")
-        rate = vector_rate(env_id, 16, max(args.steps // 16, 50), args.repeats, "sync")
-        print(f"| {name} | SyncVectorEnv of 16 | {rate:,.0f} | {0.1 * rate:,.0f} | {0.1 * rate / 16:,.0f} x | |")
-        rate = vector_rate(env_id, args.envs, max(args.steps // 20, 50), args.repeats, None)
-        print(f"| {name} | native vector of {args.envs} | {rate:,.0f} | {0.1 * rate:,.0f} | "
-              f"{0.1 * rate / args.envs:,.1f} x | 20,000 steps/s |")
+    parser.add_argument("--steps", type=int, default=1000,
+                        help="steps of our single-environment runs (the references run 10 times as many)")
+    parser.add_argument("--envs", type=int, default=256, help="sub-environments of the native form and its reference")
+    parser.add_argument("--repeats", type=int, default=5, help="rounds, ours and the reference alternating")
+    parser.add_argument("--ids", nargs="+", default=list(IDS), help="our environment ids")
+    parser.add_argument("--quick", action="store_true", help="a few seconds per id: checks that the script runs")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.steps, args.envs, args.repeats = 100, 16, 1
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    print(machine_line("numba and the environments run on one thread"))
+    print(f"random agent, resets included, warm start; steps/s count sub-environment steps; rounds alternate ours and "
+          f"the reference, best of {args.repeats} each")
+    print()
+    header = ["environment", "form", "reference, same process", "ours, steps/s", "reference, steps/s",
+              "ratio (ours / reference)", "simulated s per wall s, ours (reference)"]
+    rows = []
+    sync_steps = max(args.steps // 16, 5)
+    for env_id in args.ids:
+        name = env_id.split("/")[-1]
+        ours = single(env_id, args.steps)
+        ours_step = ours.env.unwrapped.config.decision_interval
+
+        def row(form: str, reference: str, mine: float, theirs: float, theirs_step: float,
+                name: str = name, ours_step: float = ours_step) -> list[str]:
+            return [name, form, reference, f"{mine:,.0f}", f"{theirs:,.0f}", ratio_text(mine, theirs),
+                    f"{ours_step * mine:,.0f} ({theirs_step * theirs:,.0f})"]
+
+        best = interleaved_best({
+            "ours": ours,
+            **{ref: single(ref, 10 * args.steps) for ref in REFERENCE_STEP_SECONDS},
+        }, args.repeats)
+        for ref, seconds in REFERENCE_STEP_SECONDS.items():
+            rows.append(row("one env (`gymnasium.make`)", f"`{ref}`, `gymnasium.make`", best["ours"], best[ref],
+                            seconds))
+        best = interleaved_best({
+            "ours": vector(env_id, 16, sync_steps, "sync"),
+            "Pendulum-v1": vector("Pendulum-v1", 16, 10 * sync_steps, "sync"),
+        }, args.repeats)
+        rows.append(row("`SyncVectorEnv` of 16", "`SyncVectorEnv` of 16 `Pendulum-v1`", best["ours"],
+                        best["Pendulum-v1"], REFERENCE_STEP_SECONDS["Pendulum-v1"]))
+        best = interleaved_best({
+            "native": vector(env_id, args.envs, max(args.steps // 20, 5), None),
+            "sync": vector(env_id, args.envs, max(args.steps // 100, 5), "sync"),
+        }, args.repeats)
+        rows.append(row(f"native vector of {args.envs}", f"`SyncVectorEnv` of {args.envs} of ours (native speed-up)",
+                        best["native"], best["sync"], ours_step))
+    table(header, rows)
+    print()
+    print("one step of ours: 0.1 s simulated (100 plant steps of 1 ms, sensors, drive, four-filter bank at 1 kHz); "
+          "Pendulum-v1: 0.05 s, CartPole-v1: 0.02 s (one Euler step each)")
+    print("targets (issue #4): 1,000 steps/s for one environment, 20,000 vectorised")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
