@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -44,3 +46,83 @@ def test_robustness_table_names_each_perturbation_once():
     for perturbation in robustness.perturbations(30.0):
         config = robustness.make_config(split="heldout", **perturbation.options)  # every entry is a valid config
         assert config.filter_params == robustness.NOMINAL_PARAMS  # the filters keep the nominal design
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The speed scripts: each runs (--quick), prints the machine line and a markdown table whose rows carry a
+# ratio against a reference run in the same process. The figures themselves are never asserted.
+# ---------------------------------------------------------------------------------------------------------
+def speed_table(text):
+    """The rows of the markdown table in ``text`` as {column: cell} dicts (header and separator dropped)."""
+    lines = [line for line in text.splitlines() if line.startswith("|")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    assert set(lines[1].replace("|", "")) == {"-"}
+    return [dict(zip(header, (cell.strip() for cell in line.strip("|").split("|")))) for line in lines[2:]]
+
+
+def ratio_of(cell):
+    """The number in a ratio cell such as "1,234x" or "0.126x"."""
+    assert cell.endswith("x"), cell
+    return float(cell[:-1].replace(",", ""))
+
+
+def check_speed_output(text, ratio_column, rows):
+    machine = [line for line in text.splitlines() if line.startswith("machine: ")]
+    assert len(machine) == 1 and " cores" in machine[0]
+    table = speed_table(text)
+    assert len(table) == rows
+    for row in table:
+        assert ratio_of(row[ratio_column]) > 0  # a figure, whatever it is
+        assert row["reference, same process"]
+    return table
+
+
+def test_bench_plant_quick_prints_ratios_against_its_references(capsys):
+    bench_plant = load_script("bench_plant")
+    assert bench_plant.main(["--quick"]) == 0
+    table = check_speed_output(capsys.readouterr().out, "ratio", 3 + len(bench_plant.BATCH_CASES))
+    assert [row["case"].startswith("one wheelset") for row in table] == [True] * 3 + [False] * 4
+    assert all("real time" in row["ours (absolute, this machine)"] for row in table[:3])
+    assert all("wheelset-s per s" in row["ours (absolute, this machine)"] for row in table[3:])
+
+
+def test_bench_plant_references_integrate_the_plants_equations():
+    """The references compute what the plant computes: numpy_rates is state_derivative, row by row, and the
+    references' final states agree with the plant's (so the ratios compare like with like)."""
+    from wheelrail_env import WheelsetParams, creep_curve
+    from wheelrail_env.physics.plant import state_derivative, steady_traction_state
+
+    bench_plant = load_script("bench_plant")
+    rng = np.random.default_rng(0)
+    for condition, speed in (("C_A", 20.0), ("polach-dry", 12.0)):
+        params = WheelsetParams(speed=speed)
+        curve = creep_curve(condition)
+        base = steady_traction_state(params, curve, 2000.0)
+        states = base + rng.normal(scale=1e-3, size=(5, base.size)) * np.maximum(np.abs(base), 1e-3)
+        torques, track = rng.uniform(0, 5000, 5), rng.normal(scale=2e-3, size=5)
+        ours = bench_plant.numpy_rates(states, np.stack([params.as_array()] * 5), curve.family, curve.coefficients(),
+                                       torques, track)
+        expected = np.stack([state_derivative(s, params, curve, q, t) for s, q, t in zip(states, torques, track)])
+        np.testing.assert_allclose(ours, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    plant, torque = bench_plant.make_plant(1, "C_A", 20.0)
+    assert max(bench_plant.agreement(plant, torque, 0.05).values()) < 1e-2
+    plant, torque = bench_plant.make_plant(3, "C_A", 5.0)  # substeps, a batch
+    assert bench_plant.agreement(plant, torque, 0.05)["numpy"] < 1e-8
+
+
+def test_bench_filter_bank_quick_prints_ratios_against_filterpy(capsys):
+    bench_filter_bank = load_script("bench_filter_bank")
+    assert bench_filter_bank.main(["--quick"]) == 0
+    table = check_speed_output(capsys.readouterr().out, "ratio", 7)
+    assert all("filterpy" in row["reference, same process"] for row in table)
+
+
+def test_bench_env_quick_prints_ratios_against_gymnasium(capsys):
+    bench_env = load_script("bench_env")
+    assert bench_env.main(["--quick", "--ids", "WheelRail/AdhesionEstimation-v0"]) == 0
+    out = capsys.readouterr().out
+    table = check_speed_output(out, "ratio (ours / reference)", 4)
+    references = [row["reference, same process"] for row in table]
+    assert "Pendulum-v1" in references[0] and "CartPole-v1" in references[1]
+    assert "SyncVectorEnv` of 16 `Pendulum-v1" in references[2] and "native speed-up" in references[3]
+    assert "simulated s per wall s" in out
