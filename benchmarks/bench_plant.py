@@ -304,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     print(machine_line("numba runs the plant on one thread"))
     print(f"1 ms step, traction at 80 % of peak, FRA class 4 track; rounds alternate ours and the reference, best of "
-          f"{args.repeats} each")
+          f"{args.repeats} each (of {2 * args.repeats} for the batches)")
     print()
     rows = []
     plant, torque = make_plant(1, "C_A", 20.0)
@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         best = interleaved_best({
             "ours": ours(plant, torque, args.batch_seconds, 100),
             "numpy": reference(plant, torque, args.batch_seconds / 5, "numpy"),
-        }, args.repeats)
+        }, 2 * args.repeats)  # short rounds (about 0.1 s): twice as many
         substeps = int(plant.substeps().max())
         rows.append([f"batch of {args.batch}, {condition}, {speed:g} m/s"
                      + (f" ({substeps} RK4 substeps per step)" if substeps > 1 else "") + ", 100 steps per call",
