@@ -49,7 +49,7 @@ def test_curve_file_error_is_a_parameter_error():
 
 def test_unreadable_file_is_refused_naming_it(tmp_path):
     missing = tmp_path / "absent.json"
-    with pytest.raises(CurveFileError, match="cannot read") as info:
+    with pytest.raises(CurveFileError, match="cannot be read") as info:
         load_curves(missing)
     assert str(missing) in str(info.value)
 

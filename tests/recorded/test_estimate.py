@@ -286,7 +286,7 @@ def test_calibration_files_of_both_layouts(tmp_path):
 
 
 @pytest.mark.parametrize("content,match", [
-    ("{not json", "not a JSON file"),
+    ("{not json", "invalid JSON"),
     ('{"log_mean": [1, 2]}', "log_std"),
     ('{"log_mean": ["a", "b"], "log_std": [1, 1]}', "calibration"),
     ('{"log_mean": [0, 0], "log_std": [0, 1]}', "positive"),

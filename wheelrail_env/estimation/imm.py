@@ -420,6 +420,13 @@ class IMMEstimator:
 DEFAULT_LOG_SPREAD = math.log(1.5)
 
 
+#: Range of peak adhesion a calibrated model may stand for, -: the lowest leaf-film and the highest sanded or
+#: dry rail measured (Olofsson & Lewis 2006 give 0.01-0.6), with a factor two of margin each way.
+PLAUSIBLE_PEAK = (0.005, 1.2)
+#: Largest log-normal spread of a model's peak: exp(3) is a factor 20 either way at one sigma.
+MAX_LOG_SPREAD = 3.0
+
+
 @dataclass(frozen=True)
 class ModelPeaks:
     """What peak adhesion each model stands for: a log-normal distribution, ln mu_peak ~ N(log_mean_j,
@@ -435,6 +442,11 @@ class ModelPeaks:
             raise ParameterError("log_mean and log_std must be two sequences of one value per model (at least 2)")
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std > 0.0)):
             raise ParameterError("log_mean must be finite and log_std finite and positive")
+        low, high = PLAUSIBLE_PEAK
+        if np.any(mean < math.log(low)) or np.any(mean > math.log(high)) or np.any(std > MAX_LOG_SPREAD):
+            raise ParameterError(f"implausible calibration: every model's median peak exp(log_mean) must lie in "
+                                 f"[{low}, {high}] and log_std be at most {MAX_LOG_SPREAD}; got log_mean "
+                                 f"{[round(float(v), 3) for v in mean]}, log_std {[round(float(v), 3) for v in std]}")
         object.__setattr__(self, "log_mean", tuple(float(v) for v in mean))
         object.__setattr__(self, "log_std", tuple(float(v) for v in std))
 

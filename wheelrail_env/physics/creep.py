@@ -47,6 +47,9 @@ MAX_TABLE_KNOTS = 64
 
 #: Creepage range searched for a curve's peak: above 1 a braked wheel would turn backwards.
 MAX_CREEPAGE = 1.0
+#: Smallest peak creepage a curve may be built for, -: the peak search's grid starts there (a real contact
+#: saturates beyond 0.1 %; Polach 2005, Fig. 1).
+MIN_PEAK_CREEPAGE = 1e-6
 #: Speed grid (m/s) on which :meth:`CreepCurve.peak_on_grid` evaluates speed-dependent curves (Polach's): their
 #: peak moves by < 0.2 % per m/s, so a 0.5 m/s grid keeps the peak cache small at no visible cost.
 PEAK_SPEED_STEP = 0.5
@@ -486,7 +489,8 @@ class ExponentialCurve(CreepCurve):
         """
         _finite_positive("peak_adhesion", peak_adhesion)
         _finite_positive("peak_creepage", peak_creepage)
-        _require(peak_creepage < MAX_CREEPAGE, f"peak_creepage must be below {MAX_CREEPAGE}")
+        _require(MIN_PEAK_CREEPAGE <= peak_creepage < MAX_CREEPAGE,
+                 f"peak_creepage must lie in [{MIN_PEAK_CREEPAGE}, {MAX_CREEPAGE}), got {peak_creepage!r}")
         lam = peak_creepage
         falling = (1.0 - fall_ratio) * math.exp(-fall_rate * lam) + fall_ratio
         dfalling = -fall_rate * (1.0 - fall_ratio) * math.exp(-fall_rate * lam)
@@ -497,7 +501,11 @@ class ExponentialCurve(CreepCurve):
         def peak_condition(rate: float) -> float:
             return rate * math.exp(-rate * lam) * falling - math.expm1(-rate * lam) * dfalling
 
-        rate = brentq(peak_condition, 1e-9 / lam, 200.0 / lam, xtol=1e-12, rtol=1e-13)
+        try:
+            rate = brentq(peak_condition, 1e-9 / lam, 200.0 / lam, xtol=1e-12, rtol=1e-13)
+        except ValueError:
+            raise ParameterError(f"no curve of this family peaks at creepage {lam!r} with A={fall_ratio!r}, "
+                                 f"B={fall_rate!r}") from None
         static = peak_adhesion / (-math.expm1(-rate * lam) * falling)
         return cls(static, rate * static, fall_ratio, fall_rate, name)
 

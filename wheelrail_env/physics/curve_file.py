@@ -35,11 +35,11 @@ an entry (tabulated, exponential and Polach curves), so that results can record 
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from typing import Any, Callable
 
+from .._files import read_json
 from ..errors import CurveFileError, ParameterError
 from .creep import CreepCurve, ExponentialCurve, PolachCurve, TabulatedCurve, polach_stiffness
 
@@ -84,18 +84,7 @@ class _Entry:
 
 def _read(path: str | os.PathLike) -> tuple[Any, str]:
     source = os.fspath(path)
-    try:
-        with open(source, encoding="utf-8") as file:
-            text = file.read()
-    except OSError as error:
-        raise CurveFileError(f"{source}: cannot read the curve file: {error.strerror or error}") from None
-    except UnicodeDecodeError as error:
-        raise CurveFileError(f"{source}: the curve file is not UTF-8 text: {error.reason}") from None
-    try:
-        return json.loads(text), source
-    except json.JSONDecodeError as error:
-        raise CurveFileError(f"{source}: invalid JSON at line {error.lineno}, column {error.colno}: "
-                             f"{error.msg}") from None
+    return read_json(source, CurveFileError, "curve file"), source
 
 
 def _numbers(entry: _Entry, key: str, values: Any) -> list[float]:

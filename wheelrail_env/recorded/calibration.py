@@ -19,13 +19,13 @@ with a spread of a factor 1.5.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .._files import read_json
 from ..errors import CalibrationError, ParameterError
 from ..estimation.imm import ModelPeaks
 
@@ -58,12 +58,7 @@ def load_calibration(path: str | Path) -> Calibration:
     path = Path(path)
     if path.is_dir():
         path = path / AGENT_FILE
-    try:
-        document = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise CalibrationError(f"calibration {path}: cannot be read ({error.strerror or error})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise CalibrationError(f"calibration {path}: not a JSON file ({error})") from None
+    document = read_json(path, CalibrationError, "calibration")
     return calibration_from(document, str(path))
 
 

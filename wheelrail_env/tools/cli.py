@@ -79,6 +79,10 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Longest interval between the rows estimate writes, s: a day.
+MAX_EVERY = 86400.0
+
+
 def add_estimate_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``estimate``."""
     parser.add_argument("recording", type=Path, help="the CSV file (header row: time, yaw rate, lateral "
@@ -175,8 +179,9 @@ def _estimate(args: argparse.Namespace) -> None:
     from ..recorded.recording import read_recording
     from ..recorded.report import format_summary, low_adhesion_stretches, summarise, write_csv, write_json
 
-    if not (np.isfinite(args.every) and args.every >= 0.0):
-        raise ParameterError(f"--every must be a number of seconds >= 0 (0: every sample), got {args.every!r}")
+    if not (np.isfinite(args.every) and 0.0 <= args.every <= MAX_EVERY):
+        raise ParameterError(f"--every must be a number of seconds in [0, {MAX_EVERY:g}] (0: every sample), got "
+                             f"{args.every!r}")
     recording = read_recording(args.recording, unit_options(args.units))
     if args.speed is not None and recording.speed is not None:
         header = next(header for name, header, _ in recording.columns if name == "speed")
