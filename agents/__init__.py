@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .base import Agent, AgentError, read_record
+from .base import AGENT_FILE, Agent, AgentError, read_record
 from .classifier import ClassifierConfig, TorchClassifier
 from .imm import IMMAgent
 from .policies import DQNEstimator, PPOEstimator, PPOTraction, SB3Policy
@@ -37,14 +37,32 @@ AGENTS: dict[str, type[Agent]] = {cls.kind: cls for cls in (
 
 
 def load_agent(folder: str | Path) -> Agent:
-    """The agent saved in ``folder`` (by :meth:`Agent.save` or train.py), whatever its kind."""
-    record = read_record(folder)
-    kind = record["kind"]
+    """The agent saved in ``folder`` (by :meth:`Agent.save` or train.py), whatever its kind. Loading runs no
+    code from the folder, and every problem with it is an AgentError naming the file (docs/agents.md,
+    "Loading is safe")."""
+    return _agent_class(folder).load(folder)
+
+
+def trust_folder(folder: str | Path) -> Agent:
+    """Make loadable a saved agent folder that **you trust**, written by an older wheelrail, and load it: its
+    agent.json gains the sha256 of its model files as they are now, and a stable-baselines3 ``model.zip`` is
+    converted to ``policy.pt`` (checked to decide exactly as the archive did, then the archive is removed).
+    Converting runs stable-baselines3's own loader, which executes any code the archive carries: never call
+    this on a folder from someone you do not trust."""
+    folder = Path(folder)
+    cls = _agent_class(folder)
+    cls._trust(folder, read_record(folder))
+    return cls.load(folder)
+
+
+def _agent_class(folder: str | Path) -> type[Agent]:
+    kind = read_record(folder)["kind"]
     if kind not in AGENTS:
-        raise AgentError(f"{folder} holds an agent of unknown kind {kind!r}; known kinds: {', '.join(AGENTS)}")
-    return AGENTS[kind].load(folder)
+        raise AgentError(f"{Path(folder) / AGENT_FILE} holds an agent of unknown kind {kind!r}; known kinds: "
+                         f"{', '.join(AGENTS)}")
+    return AGENTS[kind]
 
 
 __all__ = ["AGENTS", "Agent", "AgentError", "ClassifierConfig", "DQNEstimator", "FullTorque", "IMMAgent", "OracleWSP",
            "PPOEstimator", "PPOTraction", "ReactiveWSP", "SB3Policy", "ThresholdClassifier", "TorchClassifier",
-           "load_agent"]
+           "load_agent", "trust_folder"]

@@ -11,13 +11,19 @@ observation, so that agents with memory (a history, a slip-protection state) for
 as stable-baselines3's ``predict(..., episode_start=...)`` does. ``info`` is the environments' truth dict of
 arrays (fleet.StepSummary.info); only the oracle may read it.
 
-A saved agent is a folder holding ``agent.json`` (its kind, task, feature names, settings) and whatever model
-files the kind needs; :func:`agents.load_agent` reads the kind and dispatches.
+A saved agent is a folder holding ``agent.json`` (its kind, task, feature names, settings, and the sha256 of
+each model file) and whatever model files the kind needs (:attr:`Agent.model_files`); :func:`agents.load_agent`
+reads the kind and dispatches. Loading never runs code from the folder: agent.json is strict JSON, every model
+file must match the hash agent.json records for it before it is read, and the model files are tensors read
+with ``torch.load(weights_only=True)``, which refuses anything but tensors and plain containers. Every
+failure is an :class:`AgentError` naming the file (docs/agents.md, "Loading is safe").
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
@@ -29,6 +35,8 @@ from wheelrail_env.errors import InputShapeError, WheelrailError
 TASKS = ("adhesion", "traction")
 #: File every saved agent folder holds.
 AGENT_FILE = "agent.json"
+#: agent.json's field of model-file hashes: {file name: sha256 hex digest}.
+FILES_FIELD = "files"
 
 
 class AgentError(WheelrailError, ValueError):
@@ -70,6 +78,9 @@ class Agent(ABC):
     """"adhesion" or "traction"."""
     needs_training: ClassVar[bool] = True
     """False for fixed rules (the WSP baselines): they are built, not trained."""
+    model_files: ClassVar[tuple[str, ...]] = ()
+    """Files :meth:`_save_model` writes beside agent.json; agent.json records their sha256 and loading
+    checks it before reading them."""
 
     def __init__(self, feature_names: tuple[str, ...]) -> None:
         self.feature_names = tuple(feature_names)
@@ -111,29 +122,66 @@ class Agent(ABC):
         return {}
 
     def save(self, folder: str | Path) -> Path:
-        """Write the agent into ``folder`` (created); returns the folder."""
+        """Write the agent into ``folder`` (created): its model files, then agent.json with their sha256;
+        returns the folder."""
         folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
         record = {"kind": self.kind, "task": self.task, "feature_names": list(self.feature_names),
                   "settings": self.settings()}
-        (folder / AGENT_FILE).write_text(json.dumps(record, indent=2) + "\n")
+        _dumps(record, folder)  # a setting JSON cannot hold fails here, before anything is written
+        folder.mkdir(parents=True, exist_ok=True)
         self._save_model(folder)
+        record[FILES_FIELD] = {name: file_sha256(folder / name) for name in self.model_files}
+        (folder / AGENT_FILE).write_text(_dumps(record, folder))
         return folder
 
     def _save_model(self, folder: Path) -> None:  # noqa: B027 - a hook: most rules have no model file
-        """Write model files besides agent.json (none by default)."""
+        """Write the :attr:`model_files` (none by default)."""
 
     @classmethod
     def load(cls, folder: str | Path) -> "Agent":
-        """The agent saved in ``folder`` by :meth:`save`."""
+        """The agent saved in ``folder`` by :meth:`save`; AgentError naming the file on any problem (a missing
+        or malformed agent.json, another kind, a model file missing or not matching its recorded sha256, a file
+        that is not what the kind writes, settings that do not fit)."""
+        folder = Path(folder)
         record = read_record(folder)
         if record["kind"] != cls.kind:
-            raise AgentError(f"{folder} holds a {record['kind']!r} agent, not a {cls.kind!r} one")
-        return cls._from_record(Path(folder), tuple(record["feature_names"]), record.get("settings", {}))
+            raise AgentError(f"{folder / AGENT_FILE} holds a {record['kind']!r} agent, not a {cls.kind!r} one")
+        if record["task"] != cls.task:
+            raise AgentError(f"{folder / AGENT_FILE}: a {cls.kind!r} agent answers the {cls.task!r} task, not "
+                             f"{record['task']!r}")
+        cls._check_folder(folder)
+        files = read_model_files(folder, record, cls.model_files)
+        try:
+            return cls._from_record(folder, tuple(record["feature_names"]), record["settings"], files)
+        except AgentError as error:
+            if str(folder) in str(error):
+                raise
+            raise AgentError(f"cannot load {folder / AGENT_FILE}: {one_line(error)}") from None
+        except (TypeError, ValueError, KeyError, IndexError, AttributeError) as error:
+            raise AgentError(f"cannot load {folder / AGENT_FILE}: its settings do not fit a {cls.kind!r} agent "
+                             f"({type(error).__name__}: {one_line(error)})") from None
 
     @classmethod
-    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any]) -> "Agent":
+    def _check_folder(cls, folder: Path) -> None:  # noqa: B027 - a hook
+        """AgentError if ``folder`` holds a file the kind refuses to sit beside its agent (none by default)."""
+
+    @classmethod
+    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
+                     files: Mapping[str, bytes]) -> "Agent":
+        """The agent of a checked record; ``files`` holds the contents of the :attr:`model_files`, already
+        checked against their sha256 (read them from there, not from the folder)."""
         return cls(feature_names, **settings)
+
+    @classmethod
+    def _trust(cls, folder: Path, record: dict[str, Any]) -> None:
+        """Make a folder that the user trusts loadable (:func:`agents.trust_folder`): record the sha256 of its
+        model files as they are. The SB3 policies first convert a stable-baselines3 model.zip."""
+        for name in cls.model_files:
+            if not (folder / name).is_file():
+                raise AgentError(f"{folder} lacks {name}, the model file of a {cls.kind!r} agent")
+        record = dict(record)
+        record[FILES_FIELD] = {name: file_sha256(folder / name) for name in cls.model_files}
+        (folder / AGENT_FILE).write_text(_dumps(record, folder))
 
     def check_features(self, feature_names: tuple[str, ...]) -> None:
         """AgentError unless an environment's features are the ones this agent was built for."""
@@ -144,14 +192,132 @@ class Agent(ABC):
 
 
 def read_record(folder: str | Path) -> dict[str, Any]:
-    """agent.json of a saved agent folder; AgentError if it is missing or malformed."""
+    """agent.json of a saved agent folder; AgentError if it is missing or malformed (strict JSON: NaN and
+    infinity are refused)."""
     path = Path(folder) / AGENT_FILE
     try:
-        record = json.loads(path.read_text())
+        record = json.loads(path.read_text(), parse_constant=_refuse_constant)
     except FileNotFoundError:
-        raise AgentError(f"{folder} is not a saved agent: it has no {AGENT_FILE}") from None
-    except (OSError, json.JSONDecodeError) as error:
+        raise AgentError(f"{folder} is not a saved agent: {path} does not exist") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as error:
         raise AgentError(f"cannot read {path}: {error}") from None
     if not isinstance(record, dict) or not {"kind", "task", "feature_names"} <= set(record):
         raise AgentError(f"{path} must hold an object with kind, task and feature_names")
+    if not isinstance(record["kind"], str) or not isinstance(record["task"], str):
+        raise AgentError(f"{path}: kind and task must be strings")
+    features = record["feature_names"]
+    if not isinstance(features, list) or not all(isinstance(name, str) for name in features):
+        raise AgentError(f"{path}: feature_names must be a list of strings")
+    record.setdefault("settings", {})
+    if not isinstance(record["settings"], dict):
+        raise AgentError(f"{path}: settings must be an object")
     return record
+
+
+def file_sha256(path: Path) -> str:
+    """sha256 hex digest of a file."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_model_files(folder: Path, record: Mapping[str, Any], expected: tuple[str, ...]) -> dict[str, bytes]:
+    """Contents of the model files ``expected`` of a saved agent, each checked against the sha256 agent.json
+    records for it; AgentError naming the file if one is missing, or if agent.json records no hashes (a folder
+    saved before they were written: :func:`agents.trust_folder` records them for a folder one trusts) or other
+    files than the kind writes."""
+    path = folder / AGENT_FILE
+    hashes = record.get(FILES_FIELD)
+    if hashes is None:
+        raise AgentError(f"{path} records no sha256 of the agent's model files (\"{FILES_FIELD}\"), so they "
+                         f"cannot be checked; if you trust {folder} (saved by an older wheelrail), "
+                         f"agents.trust_folder({str(folder)!r}) records them")
+    if not isinstance(hashes, dict) or not all(isinstance(v, str) for v in hashes.values()):
+        raise AgentError(f"{path}: \"{FILES_FIELD}\" must map file names to sha256 hex digests")
+    if set(hashes) != set(expected):
+        raise AgentError(f"{path} records the files {sorted(hashes)}, but a {record['kind']!r} agent is saved "
+                         f"with {sorted(expected)}")
+    contents = {}
+    for name in expected:
+        try:
+            content = (folder / name).read_bytes()
+        except OSError as error:
+            raise AgentError(f"cannot read {folder / name}: {error.strerror or error}") from None
+        if hashlib.sha256(content).hexdigest() != hashes[name].lower():
+            raise AgentError(f"{folder / name} does not match the sha256 that {path} records for it: the file "
+                             "was changed or replaced after the agent was saved; it is not loaded")
+        contents[name] = content
+    return contents
+
+
+def check_finite(name: str, values: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """``values`` as a float64 array; AgentError unless all finite and, when given, of ``shape``."""
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise AgentError(f"{name} must be numbers") from None
+    if shape is not None and array.shape != shape:
+        raise AgentError(f"{name} must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise AgentError(f"{name} must be finite (no NaN or infinity)")
+    return array
+
+
+def read_state_dict(path: Path, content: bytes) -> dict[str, Any]:
+    """The tensors of a model file written by ``torch.save(module.state_dict())``, read with torch's
+    weights-only reader (which refuses any pickled object but tensors and plain containers, so reading runs
+    no code from the file); AgentError naming ``path`` if it is anything else."""
+    import io
+    import warnings
+
+    import torch
+
+    try:
+        with warnings.catch_warnings():  # a foreign file's (pickle protocol...) would break the one-line error
+            warnings.simplefilter("ignore")
+            state = torch.load(io.BytesIO(content), map_location="cpu", weights_only=True)
+    except Exception as error:  # noqa: BLE001 - whatever the reader makes of a foreign file, it is refused
+        # torch's message is a page of advice (to load with weights_only=False: not here); keep its reason
+        reason = re.search(r"WeightsUnpickler error:\s*(.*?)(?: Please use|\n\n|$)", str(error), re.S)
+        raise AgentError(f"cannot load {path}: it is not a plain state dict of tensors; torch's weights-only "
+                         f"reader refused it ({type(error).__name__}: "
+                         f"{one_line(reason.group(1) if reason else error, 160)})") from None
+    if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor)
+                                              for k, v in state.items()):
+        raise AgentError(f"cannot load {path}: it must hold a state dict (tensors by parameter name)")
+    for name, tensor in state.items():
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise AgentError(f"cannot load {path}: its tensor {name!r} holds NaN or infinity")
+    return state
+
+
+def load_weights(module: Any, path: Path, content: bytes) -> None:
+    """Load a model file's state dict (:func:`read_state_dict`) into ``module``, every parameter and buffer
+    present with its shape; AgentError naming ``path`` otherwise (a file of another network)."""
+    state = read_state_dict(path, content)
+    expected = module.state_dict()
+    missing, unexpected = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
+    if missing or unexpected:
+        raise AgentError(f"cannot load {path}: it holds another network's weights (missing {missing[:4]}"
+                         f"{'...' if len(missing) > 4 else ''}, unexpected {unexpected[:4]}"
+                         f"{'...' if len(unexpected) > 4 else ''})")
+    shapes = [f"{k} {tuple(state[k].shape)} instead of {tuple(v.shape)}" for k, v in expected.items()
+              if state[k].shape != v.shape or state[k].dtype != v.dtype]
+    if shapes:
+        raise AgentError(f"cannot load {path}: weights of the wrong shape or type ({'; '.join(shapes[:3])})")
+    module.load_state_dict(state, strict=True)
+
+
+def one_line(error: Any, limit: int = 300) -> str:
+    """A message on one line (a foreign exception's may span several), at most ``limit`` characters."""
+    text = " ".join(str(error).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _refuse_constant(name: str) -> float:
+    raise AgentError(f"{name} is not JSON (numbers must be finite)")
+
+
+def _dumps(record: Mapping[str, Any], folder: Path) -> str:
+    try:
+        return json.dumps(record, indent=2, allow_nan=False) + "\n"
+    except (TypeError, ValueError) as error:
+        raise AgentError(f"cannot save the agent to {folder / AGENT_FILE}: {error}") from None

@@ -8,7 +8,8 @@ its first observation, in training and in use alike. The network is a plain MLP 
 class is the arg-max of its logits, the peak estimate its second head times PEAK_SCALE. Training uses
 Adam on shuffled minibatches of (episode, decision) windows, evaluates on validation episodes (training
 conditions, other seeds) after every epoch and keeps the weights of the best epoch. Saved as ``model.pt``
-(a state dict, loads on CPU) beside agent.json holding the architecture and the normalisation.
+(a state dict, loads on CPU with torch's weights-only reader, after its sha256 is checked) beside agent.json
+holding the architecture and the normalisation.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from torch import nn
 
 from wheelrail_env.envs.observation import RESIDUAL_NAMES
 
-from .base import Agent, AgentError, as_batch, episode_mask
+from .base import Agent, AgentError, as_batch, check_finite, episode_mask, load_weights
 from .data import Episodes
 
 #: Scale of the peak-adhesion head, -: the head predicts peak / PEAK_SCALE (one class step is about 0.05).
@@ -95,6 +96,7 @@ class TorchClassifier(Agent):
 
     kind = "classifier"
     task = "adhesion"
+    model_files = (MODEL_FILE,)
 
     def __init__(self, feature_names: tuple[str, ...], config: ClassifierConfig | dict | None = None,
                  mean: list[float] | None = None, std: list[float] | None = None, n_classes: int = 4,
@@ -104,8 +106,15 @@ class TorchClassifier(Agent):
         self.n_classes = int(n_classes)
         self.class_names = tuple(class_names) if class_names else tuple(f"class {c}" for c in range(n_classes))
         self._residuals = [i for i, name in enumerate(self.feature_names) if name in RESIDUAL_NAMES]
-        self.mean = np.zeros(self.n_features, np.float32) if mean is None else np.asarray(mean, np.float32)
-        self.std = np.ones(self.n_features, np.float32) if std is None else np.asarray(std, np.float32)
+        if self.n_classes < 2 or len(self.class_names) != self.n_classes:
+            raise AgentError(f"the classifier needs at least 2 classes and one name per class, got {self.n_classes} "
+                             f"classes and names {list(self.class_names)}")
+        shape = (self.n_features,)
+        self.mean = np.zeros(shape, np.float32) if mean is None else check_finite("mean", mean, shape).astype(
+            np.float32)
+        self.std = np.ones(shape, np.float32) if std is None else check_finite("std", std, shape).astype(np.float32)
+        if np.any(self.std <= 0):
+            raise AgentError("the classifier's std must be positive")
         self.network = HistoryNet(self.config.history * self.n_features, self.config.hidden, self.n_classes)
         self.network.eval()
         self._history = np.zeros((0, self.config.history, self.n_features), np.float32)
@@ -221,12 +230,9 @@ class TorchClassifier(Agent):
         torch.save(self.network.state_dict(), folder / MODEL_FILE)
 
     @classmethod
-    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any]) -> "Agent":
+    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
+                     files: Mapping[str, bytes]) -> "Agent":
         agent = cls(feature_names, **settings)
-        try:
-            state = torch.load(folder / MODEL_FILE, map_location="cpu", weights_only=True)
-            agent.network.load_state_dict(state)
-        except (OSError, RuntimeError) as error:
-            raise AgentError(f"cannot load {folder / MODEL_FILE}: {error}") from None
+        load_weights(agent.network, folder / MODEL_FILE, files[MODEL_FILE])
         agent.network.eval()
         return agent

@@ -8,33 +8,66 @@ Training runs on wheelrail's native vector environment through :class:`agents.sb
 
 so the policy sees the last ``history`` observations (zeros before an episode's first one), standardised with
 running statistics of the stacked vector (this order keeps the off-policy replay buffers, which store the
-unnormalised observation, consistent). The statistics are frozen after training and saved in agent.json,
-the network as stable-baselines3's ``model.zip``; :meth:`SB3Policy.predict` replays the same normalisation
-and stacking, so a loaded policy decides as the trained one did. Validation
-(EvalCallback, training conditions, seeds apart from training's) runs every ``eval_every`` steps, and a
-checkpoint is written as often.
+unnormalised observation, consistent). The statistics are frozen after training and saved in agent.json;
+:meth:`SB3Policy.predict` replays the same normalisation and stacking, so a loaded policy decides as the
+trained one did. Validation (EvalCallback, training conditions, seeds apart from training's) runs every
+``eval_every`` steps, and a checkpoint is written as often.
+
+A saved policy is not stable-baselines3's ``model.zip``, whose ``data`` holds cloudpickled objects that
+``PPO.load`` unpickles, running whatever code they carry. It is the network's weights alone, ``policy.pt``
+(``torch.save`` of the policy's state dict, read back with ``torch.load(weights_only=True)``), and the
+network's description in agent.json's ``settings["policy"]``: the policy class, its observation and action
+spaces and its constructor's arguments, all plain JSON, classes (activation, optimiser, features extractor)
+by name from fixed lists. Loading rebuilds the policy from that description, checks the spaces against the
+agent's features and task and loads the weights strictly. A folder holding a ``model.zip`` is refused;
+:func:`agents.trust_folder` converts one the user trusts.
 """
 
 from __future__ import annotations
 
+import inspect
+import io
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Mapping
 
 import numpy as np
+import torch
+from gymnasium import spaces
 from stable_baselines3 import DQN, PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
+from stable_baselines3.dqn.policies import DQNPolicy
+from torch import nn
 
 from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
-from .base import Agent, AgentError, as_batch, episode_mask
+from .base import AGENT_FILE, Agent, AgentError, as_batch, check_finite, episode_mask, load_weights, one_line
 from .sb3_env import NativeVecEnv
 
-MODEL_FILE = "model.zip"
+#: The network's weights: torch.save of the policy's state dict.
+MODEL_FILE = "policy.pt"
+#: stable-baselines3's archive, which earlier versions saved; it can carry code, so it is never loaded.
+SB3_ARCHIVE = "model.zip"
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN, "sac": SAC}
+#: The policy class of each algorithm's "MlpPolicy", by the name agent.json gives it.
+POLICY_CLASSES: dict[str, dict[str, type[BasePolicy]]] = {
+    "ppo": {"ActorCriticPolicy": ActorCriticPolicy}, "dqn": {"DQNPolicy": DQNPolicy}}
+#: The classes a policy's constructor arguments may name in agent.json, by argument and name; nothing else can
+#: be rebuilt from a saved agent.
+NAMED_CLASSES: dict[str, dict[str, type]] = {
+    "activation_fn": {cls.__name__: cls for cls in (nn.Tanh, nn.ReLU, nn.LeakyReLU, nn.ELU, nn.GELU, nn.SiLU,
+                                                    nn.Sigmoid, nn.Softplus, nn.Identity)},
+    "optimizer_class": {cls.__name__: cls for cls in (torch.optim.Adam, torch.optim.AdamW, torch.optim.SGD,
+                                                      torch.optim.RMSprop)},
+    "features_extractor_class": {"FlattenExtractor": FlattenExtractor},
+}
+#: Box dtypes a saved space may have.
+BOX_DTYPES = ("float32", "float64")
 #: Seed offset of the validation episodes, apart from any training seed.
 VALIDATION_SEED = 1_000_000
 
@@ -90,20 +123,29 @@ class SB3Policy(Agent):
     env_id: ClassVar[str]
     defaults: ClassVar[PolicyConfig]
 
-    def __init__(self, feature_names: tuple[str, ...], model: BaseAlgorithm, history: int, obs_mean: np.ndarray,
-                 obs_var: np.ndarray, clip: float = 10.0, epsilon: float = 1e-8,
+    model_files = (MODEL_FILE,)
+
+    def __init__(self, feature_names: tuple[str, ...], model: BaseAlgorithm | BasePolicy, history: int,
+                 obs_mean: np.ndarray, obs_var: np.ndarray, clip: float = 10.0, epsilon: float = 1e-8,
                  env_options: dict[str, Any] | None = None) -> None:
         super().__init__(feature_names)
-        self.model = model
+        self.policy: BasePolicy = model.policy if isinstance(model, BaseAlgorithm) else model
+        """The network (a trained algorithm's policy; a loaded agent has no algorithm)."""
+        if int(history) < 1:
+            raise AgentError(f"{self.kind}: the history must hold at least one observation, got {history!r}")
         self.history = int(history)
-        self.obs_mean = np.asarray(obs_mean, dtype=np.float64)
-        self.obs_var = np.asarray(obs_var, dtype=np.float64)
+        shape = (self.history * self.n_features,)
+        for name, values in (("obs_mean", obs_mean), ("obs_var", obs_var)):
+            if np.shape(values) != shape:
+                raise AgentError(f"{self.kind}: normalisation statistics ({name}) of shape {np.shape(values)} do "
+                                 f"not fit {self.history} stacked observations of {self.n_features} features")
+        self.obs_mean = check_finite(f"{self.kind}: obs_mean", obs_mean, shape)
+        self.obs_var = check_finite(f"{self.kind}: obs_var", obs_var, shape)
         self.clip = float(clip)
         self.epsilon = float(epsilon)
+        if np.any(self.obs_var < 0) or not (self.clip > 0 and self.epsilon > 0):
+            raise AgentError(f"{self.kind}: obs_var must be at least 0, clip and epsilon positive")
         self.env_options = dict(env_options or {})
-        if self.obs_mean.shape != (self.history * self.n_features,) or self.obs_var.shape != self.obs_mean.shape:
-            raise AgentError(f"{self.kind}: normalisation statistics of shape {self.obs_mean.shape} do not fit "
-                             f"{self.history} stacked observations of {self.n_features} features")
         self._stack = np.zeros((0, self.history * self.n_features), dtype=np.float32)
 
     # -- training ------------------------------------------------------------------------------------------
@@ -164,7 +206,7 @@ class SB3Policy(Agent):
         self._stack[start] = 0.0  # as VecFrameStack after a reset
         self._stack = np.roll(self._stack, -self.n_features, axis=1)
         self._stack[:, -self.n_features:] = values
-        actions, _ = self.model.predict(self._normalise(self._stack), deterministic=True)
+        actions, _ = self.policy.predict(self._normalise(self._stack), deterministic=True)
         actions = self._format(np.asarray(actions))
         return actions[0] if single else actions
 
@@ -172,25 +214,218 @@ class SB3Policy(Agent):
         return actions
 
     def describe(self) -> str:
-        size = sum(p.numel() for p in self.model.policy.parameters())
+        size = sum(p.numel() for p in self.policy.parameters())
         return (f"{self.kind}: stable-baselines3 {self.algorithm.upper()} on {self.env_id}, history {self.history}, "
                 f"{size} weights")
 
     # -- persistence ---------------------------------------------------------------------------------------
     def settings(self) -> dict[str, Any]:
         return {"history": self.history, "obs_mean": self.obs_mean.tolist(), "obs_var": self.obs_var.tolist(),
-                "clip": self.clip, "epsilon": self.epsilon, "env_options": self.env_options}
+                "clip": self.clip, "epsilon": self.epsilon, "env_options": self.env_options,
+                "policy": policy_to_json(self.policy, self.algorithm)}
 
     def _save_model(self, folder: Path) -> None:
-        self.model.save(folder / MODEL_FILE)
+        buffer = io.BytesIO()
+        torch.save(self.policy.state_dict(), buffer)
+        (folder / MODEL_FILE).write_bytes(buffer.getvalue())
+        # the archive an earlier version saved here would make the folder refused
+        (folder / SB3_ARCHIVE).unlink(missing_ok=True)
 
     @classmethod
-    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any]) -> "Agent":
+    def _check_folder(cls, folder: Path) -> None:
+        if (folder / SB3_ARCHIVE).exists():
+            raise AgentError(f"{folder / SB3_ARCHIVE} is a stable-baselines3 archive, which can carry code that "
+                             "loading it would run; wheelrail does not load it (a saved policy is policy.pt and "
+                             f"agent.json). If you trust {folder}, agents.trust_folder({str(folder)!r}) converts it")
+
+    @classmethod
+    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
+                     files: Mapping[str, bytes]) -> "Agent":
+        settings = dict(settings)
+        if "policy" not in settings:
+            raise AgentError(f"{folder / AGENT_FILE} has no description of the network (settings['policy'])")
+        policy = policy_from_json(settings.pop("policy"), cls.algorithm, folder / AGENT_FILE)
+        history = settings.get("history")
+        n_inputs = history * len(feature_names) if isinstance(history, int) else None
+        _check_spaces(cls, policy, n_inputs, folder / AGENT_FILE)
+        load_weights(policy, folder / MODEL_FILE, files[MODEL_FILE])
+        policy.set_training_mode(False)
+        return cls(feature_names, policy, **settings)
+
+    @classmethod
+    def _trust(cls, folder: Path, record: dict[str, Any]) -> None:
+        """Convert a stable-baselines3 ``model.zip`` (what earlier versions saved) into ``policy.pt`` and the
+        network's description. This runs stable-baselines3's loader, which executes code the archive carries:
+        only :func:`agents.trust_folder` calls it, for a folder the user trusts. The converted policy must
+        decide exactly as the archive's on a fixed batch of observations, or the folder is left as it was."""
+        archive = folder / SB3_ARCHIVE
+        if not archive.is_file():
+            super()._trust(folder, record)
+            return
+        if (folder / MODEL_FILE).exists():
+            raise AgentError(f"{folder} holds both {SB3_ARCHIVE} and {MODEL_FILE}: remove the stale one")
+        settings = dict(record.get("settings", {}))
+        settings.pop("policy", None)
         try:
-            model = ALGORITHMS[cls.algorithm].load(folder / MODEL_FILE, device="cpu")
-        except (OSError, ValueError) as error:
-            raise AgentError(f"cannot load {folder / MODEL_FILE}: {error}") from None
-        return cls(feature_names, model, **settings)
+            model = ALGORITHMS[cls.algorithm].load(archive, device="cpu")
+        except (OSError, ValueError, KeyError) as error:
+            raise AgentError(f"cannot load {archive}: {one_line(error)}") from None
+        trusted = cls(tuple(record["feature_names"]), model, **settings)
+        converted = folder / ".converted"
+        trusted.save(converted)
+        try:
+            rebuilt = cls.load(converted)
+            batch = np.random.default_rng(0).normal(0.0, 2.0, (256, trusted.policy.observation_space.shape[0]))
+            batch = batch.astype(np.float32)
+            before, after = trusted.policy.state_dict(), rebuilt.policy.state_dict()
+            if list(before) != list(after) or not all(torch.equal(before[k], after[k]) for k in before) or \
+                    not np.array_equal(trusted.policy.predict(batch, deterministic=True)[0],
+                                       rebuilt.policy.predict(batch, deterministic=True)[0]):
+                raise AgentError(f"{archive}: the converted policy does not decide as the archive's; the folder "
+                                 "is left as it was")
+            (converted / MODEL_FILE).replace(folder / MODEL_FILE)
+            (converted / AGENT_FILE).replace(folder / AGENT_FILE)
+            archive.unlink()
+        finally:
+            for leftover in converted.glob("*"):
+                leftover.unlink()
+            converted.rmdir()
+
+
+def policy_to_json(policy: BasePolicy, algorithm: str) -> dict[str, Any]:
+    """Plain-JSON description of a policy network, which :func:`policy_from_json` rebuilds: its class, spaces
+    and constructor arguments (classes by name from :data:`NAMED_CLASSES`); AgentError for a policy that
+    cannot be described so (another class, a custom activation...)."""
+    name, known = type(policy).__name__, POLICY_CLASSES.get(algorithm, {})
+    if known.get(name) is not type(policy):
+        raise AgentError(f"cannot save a {algorithm} policy of class {name}: agent.json describes only {list(known)}")
+    arguments = dict(policy._get_constructor_parameters())
+    if hasattr(policy, "share_features_extractor"):  # not among SB3's own constructor parameters
+        arguments["share_features_extractor"] = bool(policy.share_features_extractor)
+    observation_space, action_space = arguments.pop("observation_space"), arguments.pop("action_space")
+    arguments.pop("lr_schedule", None)  # only shapes the optimiser of training
+    kwargs = {}
+    for key, value in arguments.items():
+        if key in NAMED_CLASSES:
+            names = {cls: cls_name for cls_name, cls in NAMED_CLASSES[key].items()}
+            if value not in names:
+                raise AgentError(f"cannot save a policy with {key}={value!r}: agent.json names only "
+                                 f"{sorted(NAMED_CLASSES[key])}")
+            kwargs[key] = names[value]
+        else:
+            kwargs[key] = _plain(key, value)
+    return {"class": name, "observation_space": space_to_json(observation_space),
+            "action_space": space_to_json(action_space), "kwargs": kwargs}
+
+
+def policy_from_json(spec: Any, algorithm: str, source: Path) -> BasePolicy:
+    """The policy network :func:`policy_to_json` described, with fresh weights; AgentError naming ``source``
+    for a class or argument outside the fixed lists."""
+    if not isinstance(spec, dict) or set(spec) != {"class", "observation_space", "action_space", "kwargs"}:
+        raise AgentError(f"{source}: settings['policy'] must hold class, observation_space, action_space and "
+                         "kwargs")
+    classes = POLICY_CLASSES[algorithm]
+    if spec["class"] not in classes:
+        raise AgentError(f"{source}: a {algorithm} agent's policy is a {' or '.join(classes)}, not "
+                         f"{spec['class']!r} (the file of another algorithm?)")
+    policy_class = classes[spec["class"]]
+    if not isinstance(spec["kwargs"], dict):
+        raise AgentError(f"{source}: settings['policy']['kwargs'] must be an object")
+    accepted = set(inspect.signature(policy_class.__init__).parameters) - {
+        "self", "observation_space", "action_space", "lr_schedule"}
+    kwargs = {}
+    for key, value in spec["kwargs"].items():
+        if key not in accepted:
+            raise AgentError(f"{source}: {policy_class.__name__} takes no argument {key!r}")
+        if key in NAMED_CLASSES:
+            if not isinstance(value, str) or value not in NAMED_CLASSES[key]:
+                raise AgentError(f"{source}: {key} must be one of {sorted(NAMED_CLASSES[key])}, got {value!r}")
+            kwargs[key] = NAMED_CLASSES[key][value]
+        else:
+            kwargs[key] = value
+    observation_space = space_from_json(spec["observation_space"], source)
+    action_space = space_from_json(spec["action_space"], source)
+    try:
+        return policy_class(observation_space, action_space, _no_learning, **kwargs)
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, AssertionError, RuntimeError) as error:
+        raise AgentError(f"{source}: cannot build the {policy_class.__name__} it describes "
+                         f"({type(error).__name__}: {one_line(error)})") from None
+
+
+def _no_learning(_progress: float) -> float:
+    return 0.0  # the learning rate of the optimiser a policy builds; a loaded policy does not learn
+
+
+def _check_spaces(cls: type[SB3Policy], policy: BasePolicy, n_inputs: int | None, source: Path) -> None:
+    observation, action = policy.observation_space, policy.action_space
+    if n_inputs is not None and (not isinstance(observation, spaces.Box) or observation.shape != (n_inputs,)):
+        raise AgentError(f"{source}: the policy observes {observation}, not {n_inputs} stacked features")
+    if cls.task == "adhesion" and not isinstance(action, spaces.Discrete):
+        raise AgentError(f"{source}: an adhesion policy names a class (a Discrete action), not {action}")
+    if cls.task == "traction" and not (isinstance(action, spaces.Box) and action.shape == (1,)):
+        raise AgentError(f"{source}: a traction policy gives one continuous action, not {action}")
+
+
+def space_to_json(space: spaces.Space) -> dict[str, Any]:
+    """A Discrete or Box space as plain JSON (infinite bounds as "inf" / "-inf")."""
+    if isinstance(space, spaces.Discrete):
+        return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
+    if isinstance(space, spaces.Box) and str(space.dtype) in BOX_DTYPES:
+        def bounds(values: np.ndarray) -> list[Any]:
+            return [float(v) if np.isfinite(v) else ("inf" if v > 0 else "-inf") for v in values.ravel()]
+        return {"type": "Box", "shape": list(space.shape), "low": bounds(space.low), "high": bounds(space.high),
+                "dtype": str(space.dtype)}
+    raise AgentError(f"cannot save a policy over the space {space}: only Discrete and float Box spaces")
+
+
+def space_from_json(spec: Any, source: Path) -> spaces.Space:
+    """The space :func:`space_to_json` described; AgentError naming ``source`` otherwise."""
+    kind = spec.get("type") if isinstance(spec, dict) else None
+    if kind == "Discrete" and set(spec) == {"type", "n", "start"} and _integer(spec["n"]) and spec["n"] >= 1 \
+            and _integer(spec["start"]):
+        return spaces.Discrete(spec["n"], start=spec["start"])
+    if kind == "Box" and set(spec) == {"type", "shape", "low", "high", "dtype"} and spec["dtype"] in BOX_DTYPES \
+            and isinstance(spec["shape"], list) and all(_integer(n) and n >= 0 for n in spec["shape"]):
+        shape = tuple(spec["shape"])
+        try:
+            low, high = (np.array([_bound(v) for v in spec[key]], dtype=spec["dtype"]).reshape(shape)
+                         for key in ("low", "high"))
+        except (TypeError, ValueError):
+            raise AgentError(f"{source}: the bounds of a Box space must be {int(np.prod(shape))} numbers, "
+                             '"inf" or "-inf" each') from None
+        if np.any(low > high):
+            raise AgentError(f"{source}: a Box space's low bound exceeds its high bound")
+        return spaces.Box(low, high, shape=shape, dtype=spec["dtype"])
+    raise AgentError(f"{source}: {one_line(spec, 120)} is not a saved Discrete or Box space")
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _bound(value: Any) -> float:
+    if value in ("inf", "-inf"):
+        return float(value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value):
+        return float(value)
+    raise AgentError(f"{value!r} is not a bound")
+
+
+def _plain(key: str, value: Any) -> Any:
+    """``value`` as plain JSON (tuples as lists); AgentError if it holds anything else (a class, a function)."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        number = value.item() if isinstance(value, np.generic) else value
+        if isinstance(number, float) and not np.isfinite(number):
+            raise AgentError(f"cannot save a policy with {key}={value!r}: not a finite number")
+        return number
+    if isinstance(value, (list, tuple)):
+        return [_plain(key, v) for v in value]
+    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
+        return {k: _plain(key, v) for k, v in value.items()}
+    raise AgentError(f"cannot save a policy with {key}={value!r}: agent.json holds only plain values and the "
+                     f"classes of {sorted(NAMED_CLASSES)} by name")
 
 
 def _native(env_id: str, n_envs: int, options: dict[str, Any]) -> WheelRailVectorEnv:

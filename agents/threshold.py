@@ -65,6 +65,22 @@ def best_split(margin: np.ndarray, rewards: np.ndarray) -> tuple[int, int, float
     return int(low), int(high), 0.5 * float(margin[cut - 1] + margin[cut]), total
 
 
+def _check_rule(rule: Any, n_filters: int, n_classes: int) -> None:
+    """AgentError unless ``rule`` is a rule of the table (a saved one may have been edited)."""
+    numbers = ("margin", "low_peak", "high_peak")
+    if not isinstance(rule, dict) or not {"winner", "runner_up", "low_class", "high_class", *numbers} <= set(rule):
+        raise AgentError(f"a rule must hold winner, runner_up, low_class, high_class, margin, low_peak and "
+                         f"high_peak, got {rule!r}")
+    integers = [rule[key] for key in ("winner", "runner_up", "low_class", "high_class")]
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in integers) \
+            or not (1 <= rule["winner"] <= n_filters and 1 <= rule["runner_up"] <= n_filters) \
+            or rule["winner"] == rule["runner_up"] \
+            or not (0 <= rule["low_class"] < n_classes and 0 <= rule["high_class"] < n_classes) \
+            or not all(isinstance(rule[key], (int, float)) and np.isfinite(rule[key]) for key in numbers):
+        raise AgentError(f"invalid rule {rule!r}: filters 1-{n_filters} (two different ones), classes "
+                         f"0-{n_classes - 1}, finite margin and peaks")
+
+
 class ThresholdClassifier(Agent):
     """Rule table over (winner, runner-up) residual pairs; see the module docstring."""
 
@@ -87,6 +103,7 @@ class ThresholdClassifier(Agent):
         self._table = np.zeros((n, n, 3))       # low class, high class, margin
         self._peaks = np.zeros((n, n, 2))       # median peak adhesion of the low and high side
         for rule in self.rules:
+            _check_rule(rule, n, n_classes)
             k, j = rule["winner"] - 1, rule["runner_up"] - 1
             self._table[k, j] = rule["low_class"], rule["high_class"], rule["margin"]
             self._peaks[k, j] = rule["low_peak"], rule["high_peak"]
