@@ -161,8 +161,8 @@ class Agent(ABC):
             raise AgentError(f"cannot load {folder / AGENT_FILE}: its settings do not fit a {cls.kind!r} agent "
                              f"({type(error).__name__}: {one_line(error)})") from None
 
-    @classmethod
-    def _check_folder(cls, folder: Path) -> None:  # noqa: B027 - a hook
+    @classmethod  # noqa: B027 - a hook, empty by default
+    def _check_folder(cls, folder: Path) -> None:
         """AgentError if ``folder`` holds a file the kind refuses to sit beside its agent (none by default)."""
 
     @classmethod
