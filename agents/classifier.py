@@ -155,6 +155,7 @@ class TorchClassifier(Agent):
             if row["validation_accuracy"] > best:
                 best = row["validation_accuracy"]
                 best_state = {k: v.clone() for k, v in self.network.state_dict().items()}
+        assert best_state is not None  # config.epochs >= 1, and the first epoch beats the starting best of -1
         self.network.load_state_dict(best_state)
         self.network.eval()
         return rows

@@ -72,7 +72,7 @@ def _record_chunk(options: dict[str, Any], envs: int, seed: int) -> dict[str, np
     steps = env.config.max_steps
     observations = np.empty((steps, envs, len(env.feature_names)), dtype=np.float32)
     keys = TRUTH_KEYS + (("model_probabilities",) if env.config.imm else ())
-    truth = {key: [] for key in keys}
+    truth: dict[str, list[np.ndarray]] = {key: [] for key in keys}
     observation, info = env.reset(seed=seed)
     idle = np.zeros(envs, dtype=np.int64)
     for step in range(steps):

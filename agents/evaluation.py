@@ -29,12 +29,13 @@ Traction control (every agent drives the same episodes: same seeds, same tracks,
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from wheelrail_env.envs.config import ADHESION_REFERENCE, EnvConfig, make_config
 from wheelrail_env.envs.vector_env import TractionControlVectorEnv
+from wheelrail_env.estimation.imm import AdhesionEstimate
 
 from .base import Agent
 from .data import Episodes
@@ -73,13 +74,14 @@ def confidence_metrics(agent: Agent, episodes: Episodes, threshold: float = 0.10
     else None: the Brier score of P(peak < threshold) against the truth, that of the base rate (the share of
     such decisions, said everywhere: a forecast without skill), and the share of decisions whose true peak lies
     in the stated one-sigma band (0.68 if the band were a calibrated Gaussian one)."""
-    if not callable(getattr(agent, "estimate", None)) or episodes.model_probabilities is None:
+    estimate_of: Callable[[Any, Mapping[str, np.ndarray]], AdhesionEstimate] | None = getattr(agent, "estimate", None)
+    if not callable(estimate_of) or episodes.model_probabilities is None:
         return None
     below = np.empty((episodes.n_episodes, episodes.n_steps))
     inside = np.empty(below.shape, dtype=bool)
     for step in range(episodes.n_steps):
-        estimate = agent.estimate(episodes.observations[:, step],
-                                  {"model_probabilities": episodes.model_probabilities[:, step]})
+        estimate = estimate_of(episodes.observations[:, step],
+                               {"model_probabilities": episodes.model_probabilities[:, step]})
         below[:, step] = estimate.probability_below
         truth = episodes.peak_adhesion[:, step]
         inside[:, step] = (truth >= estimate.peak_low) & (truth <= estimate.peak_high)

@@ -48,6 +48,7 @@ BRAKING_THRESHOLD = 0.10
 #: Edges of the bands of adhesion in use, |torque| / (2 N r_o), that the model peaks are calibrated in, -:
 #: coasting, the moderate demands (0.02-0.08), and the high ones (0.15-0.45) split where the low rails saturate.
 DEMAND_EDGES = (0.02, 0.06, 0.12, 0.2)
+_NEEDS_PROBABILITIES = "the IMM agent reads info['model_probabilities']: make the environment with imm=True"
 
 
 def decision_costs(n_classes: int, overestimate_penalty: float, underestimate_penalty: float) -> np.ndarray:
@@ -152,7 +153,7 @@ class IMMAgent(Agent):
     # -- deciding ------------------------------------------------------------------------------------------
     def _probabilities(self, info: Mapping[str, np.ndarray] | None, batch: int) -> np.ndarray:
         if info is None or "model_probabilities" not in info:
-            raise AgentError("the IMM agent reads info['model_probabilities']: make the environment with imm=True")
+            raise AgentError(_NEEDS_PROBABILITIES)
         probabilities = np.asarray(info["model_probabilities"], dtype=np.float64).reshape(batch, -1)
         if probabilities.shape[1] != self.peaks.n_models or not np.all(np.isfinite(probabilities)):
             raise InputShapeError(f"info['model_probabilities'] must hold {self.peaks.n_models} finite "
@@ -192,6 +193,8 @@ class IMMAgent(Agent):
     def predict(self, observation: Any, *, episode_start: Any = None,
                 info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         values, single = as_batch(observation, self.n_features)
+        if info is None:
+            raise AgentError(_NEEDS_PROBABILITIES)
         expected_cost = self.class_probabilities(values, info) @ self._costs.T
         self._last_peak = self.estimate(values, info).peak
         classes = np.argmin(expected_cost, axis=1).astype(np.int64)

@@ -68,9 +68,9 @@ def plot_timeline(episodes: Episodes, episode: int, estimates: dict[str, np.ndar
     top.legend(fontsize=7, ncol=len(estimates) + 1, loc="upper right")
     top.set_title("held-out episode: adhesion class, true and estimated", fontsize=10)
     bottom.step(time, episodes.peak_adhesion[episode], where="post", color="black", lw=2.5, label="true peak")
-    for name, values in peaks.items():
-        if values is not None:
-            bottom.plot(time, values[episode], lw=1, label=f"{name} estimate")
+    for name, peak in peaks.items():
+        if peak is not None:
+            bottom.plot(time, peak[episode], lw=1, label=f"{name} estimate")
     changes = np.flatnonzero(episodes.changes()[episode])
     for start in changes:
         for axis in (top, bottom):

@@ -19,14 +19,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Mapping
+from typing import Any, Callable, ClassVar, Mapping, cast
 
 import numpy as np
 from stable_baselines3 import DQN, PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecFrameStack, VecMonitor, VecNormalize
 
 from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
@@ -78,6 +79,7 @@ class _Recorder(BaseCallback):
         self.rows: list[dict[str, float]] = []
 
     def _on_step(self) -> bool:
+        assert isinstance(self.parent, EvalCallback)  # run as an EvalCallback's callback_after_eval
         self.rows.append({"timesteps": int(self.num_timesteps),
                           "validation_reward": float(self.parent.last_mean_reward)})
         return True
@@ -109,7 +111,7 @@ class SB3Policy(Agent):
     # -- training ------------------------------------------------------------------------------------------
     @classmethod
     def make_env(cls, config: PolicyConfig, seed: int, n_envs: int, workers: int = 1, split: str = "train",
-                 training: bool = True) -> VecEnv:
+                 training: bool = True) -> VecNormalize:
         """The wrapped vector env of training (or, ``training=False``, of validation)."""
         options = dict(config.env_options, split=split)
         if workers > 1:
@@ -141,10 +143,11 @@ class SB3Policy(Agent):
         if progress is not None:
             callbacks.append(_Progress(progress))
         model.learn(total_timesteps=config.timesteps, callback=CallbackList(callbacks))
-        normaliser = env
+        # stable-baselines3 declares obs_rms as the dict of a Dict observation space; a Box space's is one
+        # RunningMeanStd (its own assignment carries a type: ignore)
+        statistics = cast(RunningMeanStd, env.obs_rms)
         policy = cls(_feature_names(cls.env_id, config.env_options), model, config.history,
-                     normaliser.obs_rms.mean, normaliser.obs_rms.var, normaliser.clip_obs, normaliser.epsilon,
-                     config.env_options)
+                     statistics.mean, statistics.var, env.clip_obs, env.epsilon, config.env_options)
         curve = recorder.rows
         env.close()
         validation.close()
@@ -196,7 +199,9 @@ class SB3Policy(Agent):
 def _native(env_id: str, n_envs: int, options: dict[str, Any]) -> WheelRailVectorEnv:
     import gymnasium as gym
 
-    return gym.make_vec(env_id, num_envs=n_envs, **options).unwrapped
+    env = gym.make_vec(env_id, num_envs=n_envs, **options).unwrapped
+    assert isinstance(env, WheelRailVectorEnv), f"{env_id} is not one of wheelrail's vector environments"
+    return env
 
 
 def _feature_names(env_id: str, options: dict[str, Any]) -> tuple[str, ...]:
@@ -251,7 +256,7 @@ class PPOTraction(SB3Policy):
 
 def with_budget(config: PolicyConfig, timesteps: int | None = None, n_envs: int | None = None) -> PolicyConfig:
     """``config`` with another training length or number of episodes side by side."""
-    changes = {k: v for k, v in (("timesteps", timesteps), ("n_envs", n_envs)) if v is not None}
+    changes: dict[str, Any] = {k: v for k, v in (("timesteps", timesteps), ("n_envs", n_envs)) if v is not None}
     return replace(config, **changes)
 
 

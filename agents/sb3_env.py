@@ -45,6 +45,7 @@ class NativeVecEnv(VecEnv):
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         actions = self._actions
+        assert actions is not None, "step_async() comes before step_wait()"
         if self.env.single_action_space.shape == (1,):
             actions = actions.reshape(self.num_envs, 1)
         observations, rewards, terminated, truncated, _ = self.env.step(actions)

@@ -28,7 +28,7 @@ quantisation of v x decision_interval, 2 m at 20 m/s, against patches of hundred
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -174,7 +174,7 @@ class StepSummary:
 
     @classmethod
     def empty(cls, batch_size: int, n_filters: int) -> "StepSummary":
-        arrays = {}
+        arrays: dict[str, np.ndarray] = {}
         for field in fields(cls):
             if field.name in ("residuals", "model_probabilities"):
                 arrays[field.name] = np.zeros((batch_size, n_filters))
@@ -222,9 +222,9 @@ class StepSummary:
         }
 
 
-def single_info(batch_info: dict[str, np.ndarray], row: int = 0) -> dict[str, object]:
+def single_info(batch_info: dict[str, np.ndarray], row: int = 0) -> dict[str, Any]:
     """One wheelset's entries of a batch info dict: Python scalars, and arrays where the entry is an array."""
-    out = {}
+    out: dict[str, Any] = {}
     for key, value in batch_info.items():
         item = value[row]
         out[key] = item.item() if isinstance(item, np.generic) else item
@@ -285,8 +285,9 @@ class WheelsetFleet:
         ticks = int(round((config.warmup_seconds + config.episode_seconds) / config.control_interval)) + 1
         self._demand = np.zeros((self.batch_size, ticks))
         self._patch_starts = np.full((self.batch_size, 1), np.inf)
-        self._episode = {name: np.zeros(self.batch_size, dtype=np.int64 if name in ("tick", "patch") else np.float64)
-                         for name in _EPISODE_FIELDS}
+        self._episode: dict[str, np.ndarray] = {
+            name: np.zeros(self.batch_size, dtype=np.int64 if name in ("tick", "patch") else np.float64)
+            for name in _EPISODE_FIELDS}
         std = config.sensors.sample_std(config.time_step)
         self._sample_std = np.array([std["yaw_rate"], std["lateral_accel"]])
         self._bias = np.array([config.sensors.gyro_bias, config.sensors.accel_bias])
@@ -308,6 +309,12 @@ class WheelsetFleet:
         if sensors.gyro_bias or sensors.accel_bias:
             sensors = replace(sensors, gyro_bias=0.0, accel_bias=0.0)
         return bank_designs(c.filter_params, sensors, track, speed, c.filter3, c.time_step)
+
+    def _scenario(self, b: int) -> Scenario:
+        """Wheelset b's scenario: every wheelset has one once started (as it must be before it advances)."""
+        scenario = self.scenarios[b]
+        assert scenario is not None, f"wheelset {b} has not been started"
+        return scenario
 
     def _grid_speed(self, speed: float) -> float:
         step = self.config.design_speed_step
@@ -398,11 +405,12 @@ class WheelsetFleet:
 
     def _adopt(self, b: int, other: "WheelsetFleet", source: int = 0) -> None:
         """Wheelset b := wheelset ``source`` of ``other`` (same config): plant, bank, episode and summary."""
-        scenario = other.scenarios[source]
+        scenario = other._scenario(source)
         self.plant.restart(b, other.plant.state[source], scenario.track,
                            other.plant.curves[source])
         self.bank.transplant(b, other.bank, source)
         if self.imm is not None:
+            assert other.imm is not None  # the same config: both run the IMM
             self.imm.transplant(b, other.imm, source)
         self.scenarios[b] = scenario
         self._noise[b] = other._noise[source]
@@ -424,6 +432,7 @@ class WheelsetFleet:
         n, periods = c.decision_samples, c.decision_samples // c.control_samples
         samples = np.empty((self.batch_size, intervals, 2 * n + 3 * periods))
         for b, stream in enumerate(self._noise):
+            assert stream is not None, f"wheelset {b} has not been started"  # start() gives each its stream
             for interval in range(intervals):
                 samples[b, interval] = stream.next()
         factor = self._episode["noise_factor"].reshape(-1, 1, 1)
@@ -513,8 +522,8 @@ class WheelsetFleet:
         patch = (self.plant.state[:, X, None] >= self._patch_starts).sum(axis=1) - 1
         moved = np.flatnonzero(patch != self._episode["patch"])
         if moved.size:
-            curves = [self.scenarios[b].patch_curves[min(patch[b], len(self.scenarios[b].patch_curves) - 1)]
-                      for b in moved]
+            curves = [self._scenario(b).patch_curves[min(patch[b], len(self._scenario(b).patch_curves) - 1)]
+                      for b in moved.tolist()]
             self.plant.set_conditions(curves, which=moved)
             self._stale_peak[moved] = True
             self._speed_dependent[moved] = [curve.speed_dependent for curve in curves]
@@ -526,9 +535,9 @@ class WheelsetFleet:
         """Redesign the bank of wheelsets whose measured speed left their design cell (gain scheduling)."""
         design = self._episode["design_speed"]
         away = np.abs(self.last.measured_speed - design) > 0.75 * self.config.design_speed_step
-        for b in np.flatnonzero(away):
+        for b in np.flatnonzero(away).tolist():
             speed = self._grid_speed(self.last.measured_speed[b])
-            self.bank.set_filters(b, self._designs(self.scenarios[b].track_name, speed))
+            self.bank.set_filters(b, self._designs(self._scenario(b).track_name, speed))
             if self.imm is not None:
                 self.imm.set_filters(b, self.bank.filters[b])
             design[b] = speed

@@ -37,7 +37,7 @@ _BOUNDS = {"torque_ratio": (-1.0, 1.0), "creepage_left_percent": (-100.0, 100.0)
 
 def observation_names(config: EnvConfig, drive: bool = False) -> tuple[str, ...]:
     """Names of the observation's features for ``config``; ``drive`` adds TractionControl's two."""
-    names = RESIDUAL_NAMES
+    names: tuple[str, ...] = RESIDUAL_NAMES
     if drive or config.observation == "residuals+measured":
         names = names + MEASURED_NAMES
     return names + DRIVE_NAMES if drive else names

@@ -17,6 +17,7 @@ def render_frame(fleet: WheelsetFleet, row: int, class_names: tuple[str, ...], e
     """An (height, width, 3) uint8 image of wheelset ``row``'s latest decision interval."""
     last = fleet.last
     curve = fleet.summary_curves[row]
+    assert curve is not None, f"wheelset {row} has not been started"  # start() sets its summary's curve
     figure, axes = subplots(1, 3, figsize=(FRAME_SIZE[0] / _DPI, FRAME_SIZE[1] / _DPI), dpi=_DPI,
                                 constrained_layout=True)
     residuals = last.residuals[row]

@@ -64,7 +64,7 @@ class WheelsetEnv(gym.Env[np.ndarray, Any]):
             self._estimate = int(info["estimated_class"])
         return observations[0], float(transition.rewards[0]), bool(terminated[0]), bool(truncated[0]), info
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
         from .render import render_frame  # matplotlib only when frames are wanted

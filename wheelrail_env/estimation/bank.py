@@ -9,7 +9,7 @@ with numba; docs/filters.md gives their layout and speed.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numba import njit
@@ -316,6 +316,15 @@ class FilterBank:
     ``window`` (s) and ``band_limit`` (Hz, or None) define the residuals (residuals.py).
     """
 
+    # The running state, (re)made by reset(); the compiled kernels update it in place.
+    _x: np.ndarray
+    _lowpass_memory: np.ndarray
+    _window: np.ndarray
+    _energy: np.ndarray
+    _count: np.ndarray
+    _converged: np.ndarray
+    _covariance: np.ndarray | None  # (B, F, 5, 5) for a time-varying bank, else None
+
     def __init__(self, filters: Sequence[KalmanBucyFilter] | Sequence[Sequence[KalmanBucyFilter]] | None = None,
                  batch_size: int = 1, window: float = 1.0, time_varying: bool = False,
                  initial_covariance: np.ndarray | None = None, on_invalid: str = "skip",
@@ -354,7 +363,7 @@ class FilterBank:
         self.reset()
 
     @classmethod
-    def paper(cls, setup: BankSetup = BankSetup(), filter3: str | CreepCurve = "C_D", **options) -> "FilterBank":
+    def paper(cls, setup: BankSetup = BankSetup(), filter3: str | CreepCurve = "C_D", **options: Any) -> "FilterBank":
         """The paper's four-filter bank designed for ``setup`` (see :func:`paper_designs`)."""
         return cls(design_bank(paper_designs(filter3), setup), **options)
 
@@ -385,6 +394,8 @@ class FilterBank:
             self._count[b] = 0
             self._converged[b] = not self.time_varying
             if self.time_varying:
+                # __init__ gives a time-varying bank its starting covariance; the full reset below copies it.
+                assert self._covariance is not None and self._initial_covariance is not None
                 self._covariance[b] = self._initial_covariance[0 if len(self._initial_covariance) == 1 else b]
             return
         shape = (self.batch_size, self.n_filters)
@@ -398,6 +409,7 @@ class FilterBank:
         self._covariance = None
         if self.time_varying:
             start = self._initial_covariance
+            assert start is not None  # __init__ always sets it for a time-varying bank
             self._covariance = np.array(np.broadcast_to(start, (self.batch_size,) + start.shape[1:]))
 
     def _wheelset_index(self, which: int) -> int:

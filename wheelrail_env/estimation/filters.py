@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -218,7 +218,7 @@ class KalmanBucyFilter:
         return self.design.label
 
 
-def _riccati(solver, label: str, *arguments) -> np.ndarray:
+def _riccati(solver: Callable[..., np.ndarray], label: str, *arguments: np.ndarray) -> np.ndarray:
     try:
         solution = solver(*arguments)
     except (np.linalg.LinAlgError, ValueError) as error:

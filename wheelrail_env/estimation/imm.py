@@ -286,6 +286,12 @@ class IMMEstimator:
     changes nothing.
     """
 
+    # The running state, (re)made by reset(); the compiled kernel updates it in place.
+    _x: np.ndarray
+    _covariance: np.ndarray
+    _mu: np.ndarray
+    _restarts: np.ndarray
+
     def __init__(self, filters: Sequence[KalmanBucyFilter] | Sequence[Sequence[KalmanBucyFilter]] | None = None,
                  batch_size: int = 1, switch_rate: float = DEFAULT_SWITCH_RATE,
                  transition: np.ndarray | None = None, initial_probabilities: np.ndarray | None = None,

@@ -8,7 +8,7 @@ arrays are (M, F, ...) with M = 1 (one design shared by every wheelset) or B, in
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Sequence, cast
 
 import numpy as np
 from numba import njit
@@ -85,8 +85,11 @@ def filter_rows(filters: Sequence[KalmanBucyFilter] | Sequence[Sequence[KalmanBu
                 minimum: int = 1) -> tuple[list[list[KalmanBucyFilter]], float]:
     """(rows, sample time) of a batch's designs: one sequence of at least ``minimum`` filters shared by every
     wheelset, or one per wheelset, all with the same count and sample time; ParameterError otherwise."""
-    rows = [list(filters)] if all(isinstance(f, KalmanBucyFilter) for f in filters) else \
-        [list(row) for row in filters]
+    # A flat sequence of filters is one row; anything else is taken as one row per wheelset, then checked.
+    if all(isinstance(f, KalmanBucyFilter) for f in filters):
+        rows = [list(cast(Sequence[KalmanBucyFilter], filters))]
+    else:
+        rows = [list(row) for row in cast(Sequence[Sequence[KalmanBucyFilter]], filters)]
     if len(rows) not in (1, batch_size) or len(rows[0]) < max(minimum, 1):
         raise ParameterError(f"give at least {max(minimum, 1)} filters, as one sequence or one per wheelset "
                              f"({batch_size}), got {len(rows)} sequences of {len(rows[0]) if rows else 0}")

@@ -25,6 +25,7 @@ import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import njit, types, vectorize
@@ -227,7 +228,7 @@ def parametric_secant_kernel(family: int, coefficients: np.ndarray, creepage: fl
     return exponential_secant(creepage, coefficients[0], coefficients[1], coefficients[2], coefficients[3])
 
 
-def selected_secant(kernel, family: int, coefficients: np.ndarray, creepage: float, speed: float) -> float:
+def selected_secant(kernel: int | None, family: int, coefficients: np.ndarray, creepage: float, speed: float) -> float:
     """secant_kernel with the family group fixed at compile time by the *type* of ``kernel``: None for the
     parametric families (parametric_secant_kernel), an integer for tabulated curves. The plant's loop is
     compiled once for each, so that adding the tabulated branch left the parametric families' compiled code,
@@ -350,6 +351,10 @@ class CreepCurve(ABC):
 
     @functools.lru_cache(maxsize=256)  # noqa: B019 - curves are immutable and few; the cache is the point
     def _peak(self, speed: float | None) -> tuple[float, float]:
+        return self._locate_peak(speed)
+
+    def _locate_peak(self, speed: float | None) -> tuple[float, float]:
+        """The uncached peak search behind :meth:`peak`; a family with an exact peak overrides this."""
         grid = np.geomspace(1e-6, MAX_CREEPAGE, 600)
         values = self.adhesion(grid, speed)
         best = int(np.argmax(values))
@@ -516,7 +521,7 @@ class ExponentialCurve(CreepCurve):
         return exponential_slope(creepage, *self.coefficients()[:4])
 
 
-def _as_points(name: str, values) -> np.ndarray:
+def _as_points(name: str, values: Any) -> np.ndarray:
     """``values`` as a 1-D float64 array, or ParameterError naming ``name``."""
     if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
         raise ParameterError(f"{name} must be a sequence of numbers, got {values!r}")
@@ -601,7 +606,7 @@ class TabulatedCurve(CreepCurve):
     def _slope(self, creepage: np.ndarray, speed: float) -> np.ndarray:
         return self._map(creepage, True)
 
-    def _peak(self, speed: float | None) -> tuple[float, float]:
+    def _locate_peak(self, speed: float | None) -> tuple[float, float]:
         # Each Hermite piece is monotone between its knots, so the maximum sits on the first highest knot
         # (exact, where the grid search of the base class would land anywhere on the flat continuation).
         best = int(np.argmax(self.knot_adhesion))

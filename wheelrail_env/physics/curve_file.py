@@ -75,7 +75,8 @@ class _Entry:
     """Raises CurveFileError for one entry of one file, with the file, index and name in the message."""
 
     def __init__(self, source: str, index: int) -> None:
-        self.source, self.index, self.name = source, index, None
+        self.source, self.index = source, index
+        self.name: str | None = None
 
     def fail(self, problem: str) -> CurveFileError:
         label = f"{self.name!r}" if self.name is not None else "(no name)"
@@ -197,7 +198,8 @@ def curve_to_json(curve: CreepCurve) -> dict:
     Raises CurveFileError for another kind of curve, or a parameter that JSON cannot hold (NaN, infinity).
     """
     if isinstance(curve, TabulatedCurve):
-        entry = {"name": curve.name, "creep": list(curve.knot_creepage), "adhesion": list(curve.knot_adhesion)}
+        entry: dict[str, object] = {"name": curve.name, "creep": list(curve.knot_creepage),
+                                    "adhesion": list(curve.knot_adhesion)}
         values = [*curve.knot_creepage, *curve.knot_adhesion]
     elif isinstance(curve, (ExponentialCurve, PolachCurve)):
         model = "exponential" if isinstance(curve, ExponentialCurve) else "polach"

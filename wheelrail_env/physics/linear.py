@@ -60,7 +60,8 @@ def _check_coefficients(g11: float, g22: float, speed: float, creepage: float) -
         raise ParameterError(f"speed must be positive and finite, got {speed!r}")
 
 
-def _yaw_rows(params: WheelsetParams, g11: float, g22: float, speed: float, creepage: float):
+def _yaw_rows(params: WheelsetParams, g11: float, g22: float, speed: float, creepage: float
+              ) -> tuple[float, float, float, float, float]:
     """Coefficients of eqs. 12-13: (yaw on y - y_t, yaw on psi, yaw on psi_dot, lat on psi, lat on y_dot)."""
     m_w, i_w, r_o, l_g = params.wheelset_mass, params.yaw_inertia, params.wheel_radius, params.half_gauge
     rolling = params.conicity * (1.0 + creepage) / r_o  # d lambda_x / d (y - y_t), corrected (module doc)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 from numba import njit
@@ -399,7 +399,7 @@ class PlantOutput:
         raise AttributeError(name)
 
 
-def _as_batch(value, batch_size: int, name: str) -> list:
+def _as_batch(value: Any, batch_size: int, name: str) -> list[Any]:
     items = list(value) if isinstance(value, (list, tuple)) else [value]
     if len(items) == 1:
         items = items * batch_size

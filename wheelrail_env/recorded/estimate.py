@@ -42,7 +42,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Iterator, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -177,9 +177,11 @@ def samples(recording: Recording) -> Iterator[Sample]:
     def channel(values: np.ndarray | None, k: int) -> float | None:
         return None if values is None else float(values[k])
 
+    gap = recording.gap
+    assert gap is not None  # Recording.__post_init__ always fills it (all False when not given)
     for k in range(len(recording)):
         yield Sample(float(recording.time[k]), float(recording.yaw_rate[k]), float(recording.lateral_accel[k]),
-                     channel(recording.speed, k), channel(recording.traction_torque, k), bool(recording.gap[k]),
+                     channel(recording.speed, k), channel(recording.traction_torque, k), bool(gap[k]),
                      recording.resampled)
 
 
@@ -263,9 +265,14 @@ class EstimateSeries:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
                 if isinstance(getattr(self, f.name), np.ndarray)}
 
+    def _with_arrays(self, arrays: Mapping[str, np.ndarray]) -> "EstimateSeries":
+        """This series with the array fields named in ``arrays`` replaced (every other field as it is)."""
+        changes: Mapping[str, Any] = arrays  # only array fields' names: replace() takes them as keywords
+        return dataclasses.replace(self, **changes)
+
     def take(self, index: np.ndarray | slice) -> "EstimateSeries":
         """The series at the samples ``index`` (flags as they are)."""
-        return dataclasses.replace(self, **{name: values[index] for name, values in self._arrays().items()})
+        return self._with_arrays({name: values[index] for name, values in self._arrays().items()})
 
     def decimate(self, every: float) -> "EstimateSeries":
         """One sample every ``every`` seconds (0: all), from the first; each kept sample's flags are those of
@@ -286,7 +293,7 @@ class EstimateSeries:
         if not parts:
             raise ParameterError("nothing to concatenate")
         arrays = {name: np.concatenate([p._arrays()[name] for p in parts]) for name in parts[0]._arrays()}
-        return dataclasses.replace(parts[0], **arrays)
+        return parts[0]._with_arrays(arrays)
 
 
 def redesign_points(speed: np.ndarray, usable: np.ndarray, design_speed: float, config: EstimatorConfig
@@ -415,8 +422,9 @@ class AdhesionEstimator:
             unknown = sorted(set(sample) - known)
             if unknown:
                 raise ParameterError(f"unknown sample field(s) {unknown}; fields: {', '.join(sorted(known))}")
+            given: Mapping[str, Any] = sample  # Sample.__post_init__ checks each value's type
             try:
-                sample = Sample(**sample)
+                sample = Sample(**given)
             except TypeError as error:
                 raise ParameterError(f"sample: {error}") from None
         extra = (FLAG_BITS["gap"] if sample.gap else 0) | (FLAG_BITS["resampled"] if sample.resampled else 0)
@@ -431,6 +439,7 @@ class AdhesionEstimator:
         if not math.isclose(recording.sample_time, self.config.sample_time, rel_tol=1e-9):
             raise ParameterError(f"the estimator is designed at {self.config.sample_time:g} s, the recording is "
                                  f"sampled at {recording.sample_time:g} s: use AdhesionEstimator.for_recording")
+        assert recording.gap is not None  # Recording.__post_init__ always fills it (all False when not given)
         extra = np.where(recording.gap, FLAG_BITS["gap"], 0).astype(np.int64)
         if recording.resampled:
             extra |= FLAG_BITS["resampled"]
@@ -487,14 +496,20 @@ class AdhesionEstimator:
         flags |= np.where(counts < self._window, FLAG_BITS["warming_up"], 0)
         return self._series(time, used, design_speed, torque, residuals, probabilities, usable, flags)
 
-    def _series(self, time, used, design_speed, torque, residuals, probabilities, usable, flags) -> EstimateSeries:
+    def _series(self, time: np.ndarray, used: np.ndarray, design_speed: np.ndarray, torque: np.ndarray,
+                residuals: np.ndarray, probabilities: np.ndarray, usable: np.ndarray, flags: np.ndarray
+                ) -> EstimateSeries:
         n = time.size
         most_likely = np.full(n, -1, dtype=np.int64)
         peak, low, high, below = (np.full(n, np.nan) for _ in range(4))
         bands = self._bands(torque)
         for band in np.unique(bands[usable]):
             rows = usable & (bands == band)
-            peaks = self.peaks if band < 0 else self.calibration.band_peaks[band]
+            if band < 0:
+                peaks = self.peaks
+            else:
+                assert self.calibration is not None  # bands >= 0 come from its demand edges only (_bands)
+                peaks = self.calibration.band_peaks[band]
             # one (1, F) matrix per sample: numpy's matmul then computes each row alone, so that a row's numbers do
             # not depend on how many rows are estimated together (a plain (n, F) product's rounding does)
             estimate = estimate_adhesion(probabilities[rows][:, None, :], peaks, self.config.threshold)

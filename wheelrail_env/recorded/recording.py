@@ -36,7 +36,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -209,9 +209,9 @@ def resolve_unit(match: ColumnMatch, override: str | None, source: str, notes: l
     quantity = _BY_NAME[match.quantity]
     text = override if override is not None else match.unit_text
     if text is None or not text.strip():
-        unit = UNITS[quantity.dimension][0][0]
-        notes.append(f"column {match.header!r} states no unit: {quantity.description} taken in {unit.name}")
-        return unit
+        si_unit = UNITS[quantity.dimension][0][0]
+        notes.append(f"column {match.header!r} states no unit: {quantity.description} taken in {si_unit.name}")
+        return si_unit
     unit = find_unit(quantity.dimension, text)
     if unit is None:
         where = "given for" if override is not None else "of column"
@@ -357,7 +357,7 @@ def _unit_name(name: str, match: ColumnMatch, options: Mapping[str, str]) -> str
     return (unit or UNITS[_BY_NAME[name].dimension][0][0]).name
 
 
-def _data_rows(lines: Iterable[str], source: str):
+def _data_rows(lines: Iterable[str], source: str) -> Iterator[tuple[list[str], int]]:
     """Yield (cells, line number) of every row that is not blank or a '#' comment, the header first."""
     lines = iter(lines)
     delimiter = None
@@ -371,7 +371,7 @@ def _data_rows(lines: Iterable[str], source: str):
     if delimiter is None:
         return
 
-    def chained():
+    def chained() -> Iterator[str]:
         yield from pending
         yield from lines
 
@@ -385,8 +385,8 @@ def _data_rows(lines: Iterable[str], source: str):
         raise RecordingError(f"{source}, line {reader.line_num}: malformed CSV ({error})") from None
 
 
-def _read_cells(rows, header: list[str], indices: list[int], names: list[str], source: str
-                ) -> tuple[np.ndarray, list[int]]:
+def _read_cells(rows: Iterable[tuple[list[str], int]], header: list[str], indices: list[int], names: list[str],
+                source: str) -> tuple[np.ndarray, list[int]]:
     """The float value of each needed cell of every data row, (rows, columns), NaN for empty or non-finite
     cells; RecordingError for a row of the wrong width or a cell that is not a number."""
     values: list[list[float]] = []

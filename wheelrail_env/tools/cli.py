@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -16,6 +16,11 @@ from ..physics.conditions import RAIL_CONDITIONS
 from ..physics.track import ALIGNMENT_SPECTRUM_NAMES
 from .paper import PaperConfig, reproduce, table1_markdown, write_outputs
 from .simulate import SimulationConfig, config_dict, simulate
+
+if TYPE_CHECKING:
+    from ..recorded.calibration import Calibration
+    from ..recorded.estimate import EstimatorConfig
+    from ..recorded.recording import Recording
 
 _DEFAULTS = SimulationConfig()
 
@@ -211,7 +216,8 @@ def _estimate(args: argparse.Namespace) -> None:
     print(f"wrote {', '.join(written)} in {args.out}")
 
 
-def estimate_assumptions(recording, config, calibration, args: argparse.Namespace) -> list[str]:
+def estimate_assumptions(recording: Recording, config: EstimatorConfig, calibration: Calibration | None,
+                         args: argparse.Namespace) -> list[str]:
     """What the estimate assumed, in words, for estimate.json."""
     notes = list(recording.notes)
     if recording.speed is None:

@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from .._figure import subplots
 from .simulate import SimulationRecord
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from ..recorded.estimate import EstimateSeries
+    from ..recorded.report import Stretch
+    from .rollout import EpisodeRecord
 
 
 def plot_simulation(record: SimulationRecord, path: Path) -> None:
@@ -94,7 +102,7 @@ def plot_table1(table: dict[str, list[float]], labels: tuple[str, ...], path: Pa
     figure.savefig(path, dpi=110)
 
 
-def plot_episode(record, path: Path) -> None:
+def plot_episode(record: EpisodeRecord, path: Path) -> None:
     """An environment episode: residuals over time on the patches' rail, peak adhesion and the action,
     traction and creepage with the operating region."""
     truth = record.truth
@@ -138,14 +146,14 @@ def plot_episode(record, path: Path) -> None:
 TIMELINE_POINTS = 20_000
 
 
-def _shade(axis, time: np.ndarray, mask: np.ndarray, color: str, label: str | None) -> None:
+def _shade(axis: Axes, time: np.ndarray, mask: np.ndarray, color: str, label: str | None) -> None:
     """Shade the stretches where ``mask`` holds, one artist however many stretches there are."""
     if mask.any():
         axis.fill_between(time, 0.0, 1.0, where=mask, step="mid", transform=axis.get_xaxis_transform(),
                           color=color, alpha=0.35, lw=0.0, label=label)
 
 
-def plot_estimate(series, stretches, path: Path, title: str) -> None:
+def plot_estimate(series: EstimateSeries, stretches: Sequence[Stretch], path: Path, title: str) -> None:
     """An estimate timeline (estimate.EstimateSeries): the IMM's model probabilities stacked, the peak-adhesion
     median with its one-sigma band and the threshold, and P(peak < threshold); samples without an estimate
     shaded grey, gaps and dropped samples orange, low-adhesion stretches red."""

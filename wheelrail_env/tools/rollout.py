@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..envs import registration  # noqa: F401 - the ids are registered on import of the package
+from ..envs.wheelset_env import WheelsetEnv
 
 #: Columns of the record's truth, taken from ``info``.
 TRUTH_KEYS = ("time", "condition", "peak_adhesion", "adhesion_class", "region", "seconds_on_patch", "creepage",
@@ -79,7 +80,9 @@ def run_episode(env_id: str, seed: int = 0, policy: Callable[[np.ndarray, dict],
         observation, reward, terminated, truncated, info = env.step(action)
         rewards.append(reward)
     truth = {key: np.array([i[key] for i in infos]) for key in (*TRUTH_KEYS, "residuals")}
-    names = tuple(env.unwrapped.feature_names)
+    unwrapped = env.unwrapped
+    assert isinstance(unwrapped, WheelsetEnv), f"{env_id} is not one of this package's environments"
+    names = tuple(unwrapped.feature_names)
     env.close()
     return EpisodeRecord(env_id, seed, names, np.array(observations), np.array(actions), np.array(rewards), truth,
                          bool(terminated))
