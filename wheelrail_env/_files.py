@@ -14,6 +14,8 @@ import os
 import stat
 from typing import Any
 
+from .errors import WheelrailError
+
 #: Largest JSON input file read, bytes: curve files, calibrations and agent.json are kilobytes.
 MAX_JSON_BYTES = 64 * 1024 * 1024
 #: Deepest nesting of arrays and objects accepted: the package's documents nest 4 levels.
@@ -56,13 +58,17 @@ def _depth(text: str) -> int:
     return deepest
 
 
+class _HostileJSON(WheelrailError, ValueError):
+    """Raised inside the JSON parser's hooks; parse_json turns it into the caller's error."""
+
+
 def _refuse_constant(name: str) -> Any:
-    raise ValueError(f"holds {name}, which is not JSON (write a number, or leave the entry out)")
+    raise _HostileJSON(f"holds {name}, which is not JSON (write a number, or leave the entry out)")
 
 
 def _integer(text: str) -> int:
     if len(text.lstrip("-")) > MAX_INTEGER_DIGITS:
-        raise ValueError(f"holds an integer of {len(text.lstrip('-'))} digits (at most {MAX_INTEGER_DIGITS})")
+        raise _HostileJSON(f"holds an integer of {len(text.lstrip('-'))} digits (at most {MAX_INTEGER_DIGITS})")
     return int(text)
 
 

@@ -47,6 +47,12 @@ class SensorSpec:
     """Constant yaw-rate bias, rad/s."""
     accel_bias: float = 0.0
     """Constant lateral acceleration bias, m/s^2."""
+    gyro_range: float = math.radians(2000.0)
+    """Full scale of the gyro, rad/s: +-2000 deg/s, the widest range of industrial MEMS IMUs (Analog Devices
+    ADIS16475-3 and Bosch BMI088 datasheets). The output saturates there; a value beyond it is no measurement."""
+    accel_range: float = 40.0 * 9.80665
+    """Full scale of the lateral accelerometer, m/s^2: +-40 g (ADIS16475-3 datasheet), enough for axlebox
+    shocks. The output saturates there; a value beyond it is no measurement."""
 
     def __post_init__(self) -> None:
         for field in fields(self):
@@ -55,9 +61,17 @@ class SensorSpec:
                 raise ParameterError(f"{field.name} must be a finite number, got {value!r}")
             if field.name.endswith("_noise") and value < 0.0:
                 raise ParameterError(f"{field.name} must be >= 0, got {value!r}")
+            if field.name.endswith("_range") and value <= 0.0:
+                raise ParameterError(f"{field.name} must be > 0, got {value!r}")
+
+    @property
+    def inertial_range(self) -> tuple[float, float]:
+        """(gyro, accelerometer) full scales, rad/s and m/s^2: the estimators treat a sample at or beyond
+        either as missing (a saturated or corrupt reading carries no information)."""
+        return (self.gyro_range, self.accel_range)
 
     def scaled(self, noise_factor: float) -> "SensorSpec":
-        """The same sensors with every noise density multiplied by ``noise_factor`` (biases kept)."""
+        """The same sensors with every noise density multiplied by ``noise_factor`` (biases and ranges kept)."""
         if not (math.isfinite(noise_factor) and noise_factor >= 0.0):
             raise ParameterError(f"noise_factor must be finite and >= 0, got {noise_factor!r}")
         changes = {f.name: getattr(self, f.name) * noise_factor for f in fields(self) if f.name.endswith("_noise")}
@@ -89,9 +103,12 @@ class Sensors:
         """Noisy copies of the measured channels, arrays of shape (n_steps, batch), keyed by channel name."""
         std = self.spec.sample_std(sample_time)
         bias = {"yaw_rate": self.spec.gyro_bias, "lateral_accel": self.spec.accel_bias}
+        full_scale = {"yaw_rate": self.spec.gyro_range, "lateral_accel": self.spec.accel_range}
         measured = {}
         for name in MEASURED_CHANNELS:
             truth = getattr(output, name)
             noise = self.rng.standard_normal(truth.shape) * std[name] if std[name] > 0.0 else 0.0
             measured[name] = truth + bias.get(name, 0.0) + noise
+            if name in full_scale:  # the inertial sensors saturate at their full scale
+                measured[name] = np.clip(measured[name], -full_scale[name], full_scale[name])
         return measured
