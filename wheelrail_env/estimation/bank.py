@@ -303,17 +303,52 @@ def _matrix(kalman_filter: KalmanBucyFilter, name: str) -> np.ndarray:
 class FilterBank:
     """Runs F filters over the sensor streams of B wheelsets at once, with moving-window residuals.
 
-    ``filters`` is one sequence of filters shared by every wheelset, or one sequence per wheelset (each
-    wheelset its own design speed, say); by default the paper's bank, :func:`design_bank`. The same object
-    serves offline records (:meth:`run` on an (n, B, 2) array) and online streams (:meth:`step` on one
-    (B, 2) sample), with identical results: every bit of state is kept between calls.
+    The same object serves offline records (:meth:`run` on an (n, B, 2) array) and online streams
+    (:meth:`step` on one (B, 2) sample), with identical results: every bit of state is kept between calls.
 
-    ``time_varying=True`` starts each filter from ``initial_covariance`` (default: the model's stationary
-    covariance) and propagates its covariance until it reaches the steady solution to
-    ``convergence_tolerance``, then runs on the steady-state gains. ``on_invalid="skip"`` (default) drops a
-    sample holding NaN or infinity: the filters predict through it, the windows ignore it, and ``dropped``
-    flags it; ``on_invalid="raise"`` refuses the whole call with InvalidSampleError and changes nothing.
-    ``window`` (s) and ``band_limit`` (Hz, or None) define the residuals (residuals.py).
+    Parameters
+    ----------
+    filters : sequence of KalmanBucyFilter, or sequence of such sequences, optional
+        The designs: one sequence of F filters shared by every wheelset, or one sequence per wheelset (B of
+        them: each wheelset its own design speed, say), all with the same F and one sample time (s), which
+        becomes the bank's. Default None: the paper's four filters, :func:`design_bank` (20 m/s, 1 ms).
+    batch_size : int, default 1
+        B, the number of wheelsets run side by side; a positive integer.
+    window : float, default 1.0
+        Length of the residuals' moving window, s (> 0), rounded to a whole number of samples, at least one
+        (residuals.py).
+    time_varying : bool, default False
+        False: every filter runs on its steady-state gain from the first sample. True: each filter starts
+        from ``initial_covariance`` and propagates its covariance (Joseph-form update) until its gain equals
+        the steady one to ``convergence_tolerance``; the bank then runs on the steady-state gains.
+    initial_covariance : ndarray, optional
+        Starting covariance P0 of the filters' state (each state's unit squared) in the time-varying form,
+        broadcast to (M, F, 5, 5) with M = 1 for shared designs, else B; must be finite (checked even when
+        ``time_varying`` is False, which does not use it). Default None: each model's stationary covariance,
+        its state driven by the track alone.
+    on_invalid : {"skip", "raise"}, default "skip"
+        What a sample holding NaN or infinity does: "skip" drops it (the filters predict through it, the
+        windows ignore it, and the output's ``dropped`` flags it); "raise" makes the whole call refuse it
+        with InvalidSampleError, changing nothing.
+    convergence_tolerance : float, default 1e-6
+        Relative tolerance (-), row by row, of a time-varying filter's gain against its steady gain, below
+        which the filter counts as converged.
+    band_limit : float or None, default DEFAULT_BAND_LIMIT (20.0)
+        Corner frequency, Hz, of the second-order Butterworth low-pass that innovations and measurements
+        pass through before the residuals square them; must lie in (0, Nyquist frequency). None: no band
+        limit (the paper's raw residuals).
+
+    Raises
+    ------
+    ParameterError
+        If ``batch_size`` is not a positive integer, ``on_invalid`` is neither "skip" nor "raise", the
+        rows of ``filters`` are neither one nor B, differ in length, hold anything but KalmanBucyFilter
+        objects or differ in sample time, ``window`` is not a positive number of seconds, ``band_limit``
+        lies outside (0, Nyquist frequency), or ``initial_covariance`` does not broadcast to (M, F, 5, 5) or
+        is not finite.
+    DesignError
+        If ``time_varying`` is True, ``initial_covariance`` is None and a model is unstable (it has no
+        stationary covariance).
     """
 
     # The running state, (re)made by reset(); the compiled kernels update it in place.

@@ -277,13 +277,40 @@ def posterior_covariance(kalman_filter: KalmanBucyFilter) -> np.ndarray:
 class IMMEstimator:
     """The IMM over F filters (default: the paper's bank) for the sensor streams of B wheelsets at once.
 
-    ``filters`` is one sequence of filters shared by every wheelset, or one per wheelset, as for
-    :class:`~wheelrail_env.estimation.bank.FilterBank`. The Markov matrix is ``transition`` (F x F) if given, else
-    :func:`transition_matrix` at ``switch_rate`` (1/s). Each wheelset starts from ``initial_probabilities``
-    (default uniform), zero estimates and each filter's steady a-posteriori covariance.
-    ``on_invalid="skip"`` (default) coasts through a sample holding NaN or infinity (see the module
-    docstring) and flags it in ``dropped``; ``"raise"`` refuses the whole call with InvalidSampleError and
-    changes nothing.
+    Each wheelset starts from the initial probabilities, zero estimates and each filter's steady a-posteriori
+    covariance.
+
+    Parameters
+    ----------
+    filters : sequence of KalmanBucyFilter, or sequence of such sequences, optional
+        The models: one sequence of F >= 2 filters shared by every wheelset, or one per wheelset, as for
+        :class:`~wheelrail_env.estimation.bank.FilterBank` (the same F and one sample time, s). Default
+        None: the paper's four filters, :func:`~wheelrail_env.estimation.filters.design_bank`.
+    batch_size : int, default 1
+        B, the number of wheelsets run side by side; a positive integer.
+    switch_rate : float, default DEFAULT_SWITCH_RATE (0.5)
+        Expected rate of switching between models, 1/s (finite, >= 0; 0: no switching, the classical
+        multiple-model estimator). Sets the Markov matrix through :func:`transition_matrix` when
+        ``transition`` is None; otherwise only kept as the attribute ``switch_rate``.
+    transition : ndarray, optional
+        (F, F) Markov matrix, M_ij = P(model j at the next sample | model i now), -: finite, each row summing
+        to 1, each column with a positive entry (every model reachable). Default None: from ``switch_rate``.
+    initial_probabilities : ndarray, optional
+        (F,) starting model probabilities, -: finite, >= 0 and not all zero; normalised to sum to 1. Default
+        None: uniform, 1/F each.
+    on_invalid : {"skip", "raise"}, default "skip"
+        What a sample holding NaN or infinity does: "skip" coasts through it (mixing and prediction only,
+        see the module docstring) and flags it in ``dropped``; "raise" makes the whole call refuse it with
+        InvalidSampleError, changing nothing.
+
+    Raises
+    ------
+    ParameterError
+        If ``batch_size`` is not a positive integer, ``on_invalid`` is neither "skip" nor "raise", the
+        rows of ``filters`` are neither one nor B, hold fewer than two filters, differ in length, hold
+        anything but KalmanBucyFilter objects or differ in sample time, ``transition`` is not such an
+        (F, F) matrix, ``switch_rate`` is negative or not finite where it sets the matrix, or
+        ``initial_probabilities`` are not F finite values >= 0, not all zero.
     """
 
     # The running state, (re)made by reset(); the compiled kernel updates it in place.

@@ -331,10 +331,30 @@ class AdhesionEstimator:
     """The streaming estimator of one wheelset (see the module docstring): :meth:`update` one sample at a time,
     :meth:`run` a whole recording; both keep the state (filters, windows, probabilities, speed) between calls.
 
-    ``peaks`` says what peak adhesion each model stands for: an imm.ModelPeaks, or a calibration.Calibration
-    (calibration.load_calibration) whose demand bands, if it has them, apply to the samples with a measured
-    traction torque (by the adhesion in use, |torque| / (2 N r_o)); by default each design curve's peak
-    (ModelPeaks.from_filters).
+    Parameters
+    ----------
+    config : EstimatorConfig, default EstimatorConfig()
+        What the filters are designed from and the estimate is made with, in SI units (see
+        :class:`EstimatorConfig`): the sample interval the filters are designed at (s, 1 ms by default;
+        :meth:`for_recording` takes a recording's), the speed assumed without a speed channel, which is also
+        the first design speed (m/s), the track class, filter 3's design curve, the residuals' window (s)
+        and band limit (Hz), the IMM's switching rate (1/s), the reported threshold (-), the design-speed
+        grid (m/s), the longest gap carried through (s), the wheelset and the sensors.
+    peaks : ModelPeaks or Calibration, optional
+        What peak adhesion (-) each model stands for: an :class:`~wheelrail_env.estimation.imm.ModelPeaks`,
+        or a :class:`~wheelrail_env.recorded.calibration.Calibration` (calibration.load_calibration) whose
+        peaks are used and whose demand bands, if it has them, apply to the samples with a measured
+        traction torque (by the adhesion in use, |torque| / (2 N r_o)); a calibration's switching rate is
+        not applied (set ``config.switch_rate``). Default None: each design curve's peak at
+        ``config.speed``, spread by a factor of 1.5 either side (ModelPeaks.from_filters).
+
+    Raises
+    ------
+    DesignError
+        If the filters cannot be designed at the first design speed (``config.speed`` on the design grid)
+        for the sample interval ``config.sample_time``.
+    CalibrationError
+        If ``peaks`` describes another number of models than the bank has filters.
     """
 
     def __init__(self, config: EstimatorConfig = EstimatorConfig(),
