@@ -58,17 +58,17 @@ def _depth(text: str) -> int:
     return deepest
 
 
-class _HostileJSON(WheelrailError, ValueError):
+class _HostileJSONError(WheelrailError, ValueError):
     """Raised inside the JSON parser's hooks; parse_json turns it into the caller's error."""
 
 
 def _refuse_constant(name: str) -> Any:
-    raise _HostileJSON(f"holds {name}, which is not JSON (write a number, or leave the entry out)")
+    raise _HostileJSONError(f"holds {name}, which is not JSON (write a number, or leave the entry out)")
 
 
 def _integer(text: str) -> int:
     if len(text.lstrip("-")) > MAX_INTEGER_DIGITS:
-        raise _HostileJSON(f"holds an integer of {len(text.lstrip('-'))} digits (at most {MAX_INTEGER_DIGITS})")
+        raise _HostileJSONError(f"holds an integer of {len(text.lstrip('-'))} digits (at most {MAX_INTEGER_DIGITS})")
     return int(text)
 
 
