@@ -299,11 +299,11 @@ class WheelsetFleet:
                                    time_step=config.time_step)
         designs = self._designs(config.tracks[0], speed)
         self.bank = FilterBank(designs, batch_size=self.batch_size, window=config.window,
-                               band_limit=config.band_limit)
+                               band_limit=config.band_limit, measurement_range=config.sensors.inertial_range)
         self.n_filters = self.bank.n_filters
         #: The IMM over the bank's models (config.imm), else None.
-        self.imm = IMMEstimator(designs, batch_size=self.batch_size, switch_rate=config.imm_switch_rate) \
-            if config.imm else None
+        self.imm = IMMEstimator(designs, batch_size=self.batch_size, switch_rate=config.imm_switch_rate,
+                                measurement_range=config.sensors.inertial_range) if config.imm else None
         self.last = StepSummary.empty(self.batch_size, self.n_filters)
         self.scenarios: list[Scenario | None] = [None] * self.batch_size
         #: The rail (creep curve) each wheelset's :attr:`last` summary describes.
@@ -320,6 +320,7 @@ class WheelsetFleet:
         std = config.sensors.sample_std(config.time_step)
         self._sample_std = np.array([std["yaw_rate"], std["lateral_accel"]])
         self._bias = np.array([config.sensors.gyro_bias, config.sensors.accel_bias])
+        self._full_scale = np.array(config.sensors.inertial_range)
         per_period = np.sqrt(config.control_samples)
         self._period_std = np.array([std["omega_left"], std["omega_right"], std["speed"]]) / per_period
         self._drive_settings = DriveSettings(config.params.wheel_radius,
@@ -497,6 +498,7 @@ class WheelsetFleet:
         status = _drive(self.plant.kernel_arrays(), drive, self._drive_settings, torques, signals)
         self.plant.check_status(*status)
         measurements = signals[:, :, _SENSOR_CHANNELS].transpose(1, 0, 2) + self._bias + inertial_noise
+        np.clip(measurements, -self._full_scale, self._full_scale, out=measurements)  # the sensors saturate
         if c.drop_fraction > 0.0:
             measurements[self._lost_samples(measurements.shape[0])] = np.nan  # the bank skips and flags them
         residuals = self.bank.run(measurements).residuals[-1]

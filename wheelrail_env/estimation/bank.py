@@ -19,10 +19,13 @@ from ..errors import ParameterError
 from ..physics.creep import CreepCurve
 from .filters import N_SENSORS, N_STATES, BankSetup, KalmanBucyFilter, design_bank, paper_designs, stationary_covariance
 from .kalman import (
+    DEFAULT_MEASUREMENT_RANGE,
     as_samples,
+    check_measurement_range,
     filter_rows,
     innovation_covariance,
     joseph_update,
+    non_finite_rows,
     propagate_covariance,
     replacement_row,
     wheelset_index,
@@ -337,11 +340,17 @@ class FilterBank:
         Corner frequency, Hz, of the second-order Butterworth low-pass that innovations and measurements
         pass through before the residuals square them; must lie in (0, Nyquist frequency). None: no band
         limit (the paper's raw residuals).
+    measurement_range : (float, float) or None, default SensorSpec().inertial_range
+        Full scales of the gyro (rad/s) and the accelerometer (m/s^2): a sample at or beyond either is a
+        saturated or corrupt reading and is treated as missing (dropped and flagged, or refused with
+        ``on_invalid="raise"``). None: no range check. A wheelset whose estimates or windows still become
+        non-finite restarts (:meth:`reset` of that wheelset) and is counted in :attr:`restarts`.
 
     Raises
     ------
     ParameterError
-        If ``batch_size`` is not a positive integer, ``on_invalid`` is neither "skip" nor "raise", the
+        If ``batch_size`` is not a positive integer, ``measurement_range`` is not two positive full
+        scales, ``on_invalid`` is neither "skip" nor "raise", the
         rows of ``filters`` are neither one nor B, differ in length, hold anything but KalmanBucyFilter
         objects or differ in sample time, ``window`` is not a positive number of seconds, ``band_limit``
         lies outside (0, Nyquist frequency), or ``initial_covariance`` does not broadcast to (M, F, 5, 5) or
@@ -357,15 +366,18 @@ class FilterBank:
     _window: np.ndarray
     _energy: np.ndarray
     _count: np.ndarray
+    _restarts: np.ndarray
     _converged: np.ndarray
     _covariance: np.ndarray | None  # (B, F, 5, 5) for a time-varying bank, else None
 
     def __init__(self, filters: Sequence[KalmanBucyFilter] | Sequence[Sequence[KalmanBucyFilter]] | None = None,
                  batch_size: int = 1, window: float = 1.0, time_varying: bool = False,
                  initial_covariance: np.ndarray | None = None, on_invalid: str = "skip",
-                 convergence_tolerance: float = 1e-6, band_limit: float | None = DEFAULT_BAND_LIMIT) -> None:
+                 convergence_tolerance: float = 1e-6, band_limit: float | None = DEFAULT_BAND_LIMIT,
+                 measurement_range: tuple[float, float] | None = DEFAULT_MEASUREMENT_RANGE) -> None:
         if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ParameterError(f"batch_size must be a positive integer, got {batch_size!r}")
+        self.measurement_range = check_measurement_range(measurement_range)
         if on_invalid not in ("skip", "raise"):
             raise ParameterError(f"on_invalid must be 'skip' or 'raise', got {on_invalid!r}")
         filters = design_bank() if filters is None else filters
@@ -427,6 +439,7 @@ class FilterBank:
             self._window[b] = 0.0
             self._energy[b] = 0.0
             self._count[b] = 0
+            self._restarts[b] = 0
             self._converged[b] = not self.time_varying
             if self.time_varying:
                 # __init__ gives a time-varying bank its starting covariance; the full reset below copies it.
@@ -440,6 +453,7 @@ class FilterBank:
         self._window = np.zeros((self.batch_size, self.n_filters + 1, self.window_samples, N_SENSORS))
         self._energy = np.zeros(channels + (N_SENSORS,))
         self._count = np.zeros(self.batch_size, dtype=np.int64)
+        self._restarts = np.zeros(self.batch_size, dtype=np.int64)
         self._converged = np.full(shape, not self.time_varying)
         self._covariance = None
         if self.time_varying:
@@ -477,11 +491,25 @@ class FilterBank:
                 (self.n_filters, self.window_samples, self.band_limit, self.time_varying):
             raise ParameterError("the source bank must have the same filter count, window, band limit and form")
         self.set_filters(b, source.filters[s if len(source.filters) > 1 else 0])
-        for name in ("_x", "_lowpass_memory", "_window", "_energy", "_count", "_converged"):
+        for name in ("_x", "_lowpass_memory", "_window", "_energy", "_count", "_converged", "_restarts"):
             getattr(self, name)[b] = getattr(source, name)[s]
 
     def _as_samples(self, measurements: np.ndarray) -> np.ndarray:
-        return as_samples(measurements, self.batch_size, self.on_invalid)
+        return as_samples(measurements, self.batch_size, self.on_invalid, self.measurement_range)
+
+    @property
+    def restarts(self) -> np.ndarray:
+        """(B,) how many times each wheelset's filters and windows restarted because they became non-finite
+        (a numerical safeguard: with the range check it has not been seen to happen)."""
+        return self._restarts.copy()
+
+    def _restart_non_finite(self) -> None:
+        states = (self._x, self._energy, self._lowpass_memory) + (
+            (self._covariance,) if self._covariance is not None else ())
+        for b in np.flatnonzero(non_finite_rows(*states)):
+            count = self._restarts[b]
+            self.reset(int(b))
+            self._restarts[b] = count + 1
 
     def run(self, measurements: np.ndarray, keep_states: bool = False) -> BankOutput:
         """Process an (n, B, 2) record (or (n, 2) for one wheelset) and return every sample's results.
@@ -508,6 +536,7 @@ class FilterBank:
         if done < n:
             _run_steady(z, done, matrices["transition"], matrices["closed_loop"], matrices["correction"],
                         matrices["output"], matrices["discrete_gain"], self._x, *windows, *outputs)
+        self._restart_non_finite()
         return BankOutput(innovations.transpose(1, 0, 2, 3), ratios.transpose(1, 0, 2, 3), residuals.transpose(1, 0, 2),
                           dropped.T, states.transpose(1, 0, 2, 3) if keep_states else None)
 

@@ -50,10 +50,13 @@ from .._jit import FAST
 from ..errors import InputShapeError, ParameterError
 from .filters import N_SENSORS, N_STATES, KalmanBucyFilter, design_bank
 from .kalman import (
+    DEFAULT_MEASUREMENT_RANGE,
     as_samples,
+    check_measurement_range,
     filter_rows,
     innovation_covariance,
     joseph_update,
+    non_finite_rows,
     propagate_covariance,
     replacement_row,
     wheelset_index,
@@ -302,11 +305,17 @@ class IMMEstimator:
         What a sample holding NaN or infinity does: "skip" coasts through it (mixing and prediction only,
         see the module docstring) and flags it in ``dropped``; "raise" makes the whole call refuse it with
         InvalidSampleError, changing nothing.
+    measurement_range : (float, float) or None, default SensorSpec().inertial_range
+        Full scales of the gyro (rad/s) and the accelerometer (m/s^2): a sample at or beyond either is a
+        saturated or corrupt reading, treated as missing as NaN is. None: no range check. A wheelset whose
+        states, covariances or probabilities still become non-finite restarts from the starting state and
+        is counted in :attr:`restarts`.
 
     Raises
     ------
     ParameterError
-        If ``batch_size`` is not a positive integer, ``on_invalid`` is neither "skip" nor "raise", the
+        If ``batch_size`` is not a positive integer, ``measurement_range`` is not two positive full
+        scales, ``on_invalid`` is neither "skip" nor "raise", the
         rows of ``filters`` are neither one nor B, hold fewer than two filters, differ in length, hold
         anything but KalmanBucyFilter objects or differ in sample time, ``transition`` is not such an
         (F, F) matrix, ``switch_rate`` is negative or not finite where it sets the matrix, or
@@ -322,9 +331,11 @@ class IMMEstimator:
     def __init__(self, filters: Sequence[KalmanBucyFilter] | Sequence[Sequence[KalmanBucyFilter]] | None = None,
                  batch_size: int = 1, switch_rate: float = DEFAULT_SWITCH_RATE,
                  transition: np.ndarray | None = None, initial_probabilities: np.ndarray | None = None,
-                 on_invalid: str = "skip") -> None:
+                 on_invalid: str = "skip",
+                 measurement_range: tuple[float, float] | None = DEFAULT_MEASUREMENT_RANGE) -> None:
         if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ParameterError(f"batch_size must be a positive integer, got {batch_size!r}")
+        self.measurement_range = check_measurement_range(measurement_range)
         if on_invalid not in ("skip", "raise"):
             raise ParameterError(f"on_invalid must be 'skip' or 'raise', got {on_invalid!r}")
         filters = design_bank() if filters is None else filters
@@ -425,7 +436,8 @@ class IMMEstimator:
     def run(self, measurements: np.ndarray, keep_states: bool = False) -> IMMOutput:
         """Process an (n, B, 2) record (yaw rate rad/s, lateral acceleration m/s^2), or (n, 2) for one
         wheelset, and return every sample's probabilities."""
-        z = np.ascontiguousarray(as_samples(measurements, self.batch_size, self.on_invalid).transpose(1, 0, 2))
+        z = np.ascontiguousarray(as_samples(measurements, self.batch_size, self.on_invalid,
+                                            self.measurement_range).transpose(1, 0, 2))
         n = z.shape[1]
         shape = (self.batch_size, n, self.n_models)
         probabilities = np.empty(shape)
@@ -436,6 +448,10 @@ class IMMEstimator:
         _run_imm(z, m["transition"], m["process_covariance"], m["output"], m["measurement_covariance"],
                  self.transition, self._start_covariance, self._x, self._covariance, self._mu,
                  self._restarts, probabilities, log_likelihoods, dropped, states)
+        for b in np.flatnonzero(non_finite_rows(self._x, self._covariance, self._mu)):  # a numerical safeguard
+            count = self._restarts[b]
+            self.reset(int(b))
+            self._restarts[b] = count + 1
         return IMMOutput(probabilities.transpose(1, 0, 2), log_likelihoods.transpose(1, 0, 2), dropped.T,
                          states.transpose(1, 0, 2) * self.state_scale if keep_states else None)
 

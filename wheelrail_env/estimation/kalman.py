@@ -15,7 +15,11 @@ from numba import njit
 
 from .._jit import FAST
 from ..errors import InputShapeError, InvalidSampleError, ParameterError
+from ..physics.sensors import SensorSpec
 from .filters import N_SENSORS, N_STATES, KalmanBucyFilter
+
+#: Full scales (gyro rad/s, accelerometer m/s^2) the bank and the IMM check samples against by default.
+DEFAULT_MEASUREMENT_RANGE = SensorSpec().inertial_range
 
 
 @njit(cache=True, fastmath=FAST, inline="always")
@@ -120,10 +124,13 @@ def replacement_row(filters: Sequence[KalmanBucyFilter], count: int, sample_time
     return row
 
 
-def as_samples(measurements: np.ndarray, batch_size: int, on_invalid: str) -> np.ndarray:
+def as_samples(measurements: np.ndarray, batch_size: int, on_invalid: str,
+               measurement_range: tuple[float, float] | None = None) -> np.ndarray:
     """(n, B, 2) float64 samples of a record for B = ``batch_size`` wheelsets ((n, 2) is taken for one);
-    InputShapeError on another shape, InvalidSampleError on a NaN or infinite sample if ``on_invalid`` is
-    "raise"."""
+    InputShapeError on another shape. A sample holding NaN or infinity, or a value at or beyond the sensors'
+    full scale ``measurement_range`` (gyro rad/s, accelerometer m/s^2: a saturated or corrupt reading), is
+    invalid: InvalidSampleError if ``on_invalid`` is "raise", else it comes back as NaN (both channels), which
+    the compiled loops skip and flag as dropped. The caller's array is never written to."""
     z = np.asarray(measurements, dtype=np.float64)
     if z.ndim == 2 and batch_size == 1 and z.shape[1] == N_SENSORS:
         z = z[:, None, :]
@@ -133,4 +140,36 @@ def as_samples(measurements: np.ndarray, batch_size: int, on_invalid: str) -> np
     if on_invalid == "raise" and not np.all(np.isfinite(z)):
         sample, wheelset = np.argwhere(~np.isfinite(z).all(axis=2))[0]
         raise InvalidSampleError(f"sample {sample} of wheelset {wheelset} is not finite: {z[sample, wheelset]}")
+    if measurement_range is not None:
+        beyond: np.ndarray = np.any(np.abs(z) >= np.asarray(measurement_range), axis=2)  # NaN compares False
+        if beyond.any():
+            if on_invalid == "raise":
+                sample, wheelset = np.argwhere(beyond)[0]
+                raise InvalidSampleError(f"sample {sample} of wheelset {wheelset} is at or beyond the sensors' full "
+                                         f"scale {measurement_range}: {z[sample, wheelset]}")
+            z = np.where(beyond[:, :, None], np.nan, z)
     return np.ascontiguousarray(z)
+
+
+def check_measurement_range(measurement_range: tuple[float, float] | None) -> tuple[float, float] | None:
+    """``measurement_range`` as two positive floats (gyro rad/s, accelerometer m/s^2) or None; ParameterError
+    otherwise."""
+    if measurement_range is None:
+        return None
+    try:
+        gyro, accel = (float(v) for v in measurement_range)
+    except (TypeError, ValueError):
+        raise ParameterError(f"measurement_range must be (gyro rad/s, accelerometer m/s^2) or None, got "
+                             f"{measurement_range!r}") from None
+    if not (0.0 < gyro < np.inf and 0.0 < accel < np.inf):
+        raise ParameterError(f"measurement_range must hold two positive finite full scales, got "
+                             f"{measurement_range!r}")
+    return gyro, accel
+
+
+def non_finite_rows(*arrays: np.ndarray) -> np.ndarray:
+    """(B,) whether any value of wheelset b (first axis of every array) is NaN or infinite."""
+    bad = np.zeros(arrays[0].shape[0], dtype=bool)
+    for array in arrays:
+        bad |= ~np.all(np.isfinite(array.reshape(array.shape[0], -1)), axis=1)
+    return bad

@@ -17,8 +17,12 @@ grid cell from the design speed, the rule of fleet.py's ``_reschedule``. Designs
 
 Rules, sample by sample (the flags of :data:`FLAGS`):
 
-* ``dropped``: the yaw rate or the lateral acceleration is missing (NaN/inf): the filters predict through the
-  sample (the bank and IMM skip it) and the estimate carries on from their prediction;
+* ``out_of_range``: the yaw rate or the lateral acceleration is at or beyond its sensor's full scale
+  (``SensorSpec.gyro_range``, ``accel_range``): a saturated or corrupt reading, also flagged ``dropped``;
+* ``restarted``: the bank's or the IMM's state became non-finite in this block of samples and restarted (a
+  numerical safeguard; with the range check it has not been seen);
+* ``dropped``: the yaw rate or the lateral acceleration is missing (NaN/inf) or out of range: the filters
+  predict through the sample (the bank and IMM skip it) and the estimate carries on from their prediction;
 * ``standstill``: the speed is below params.MIN_SPEED (2 m/s), where the small-signal model, whose terms go
   as 1/v, is undefined; ``overspeed``: above params.MAX_SPEED (100 m/s), where no filter is designed. The
   filters receive NaN (they coast), nothing is divided by the speed, and the sample has no estimate: NaN
@@ -60,7 +64,7 @@ from .recording import MAX_SAMPLE_TIME, Recording
 
 #: Per-sample flags, in bit order (see the module docstring).
 FLAGS = ("dropped", "standstill", "overspeed", "no_speed", "speed_held", "speed_assumed", "gap", "resampled",
-         "warming_up")
+         "warming_up", "out_of_range", "restarted")
 FLAG_BITS = {name: 1 << i for i, name in enumerate(FLAGS)}
 #: Flags of samples that get no estimate.
 NO_ESTIMATE = FLAG_BITS["standstill"] | FLAG_BITS["overspeed"] | FLAG_BITS["no_speed"]
@@ -391,8 +395,9 @@ class AdhesionEstimator:
     def reset(self) -> None:
         """Back to the start: filters at the first design speed, empty windows, uniform probabilities."""
         c = self.config
-        self.bank = FilterBank(self._initial, window=c.window, band_limit=c.effective_band_limit)
-        self.imm = IMMEstimator(self._initial, switch_rate=c.switch_rate)
+        self.bank = FilterBank(self._initial, window=c.window, band_limit=c.effective_band_limit,
+                               measurement_range=c.sensors.inertial_range)
+        self.imm = IMMEstimator(self._initial, switch_rate=c.switch_rate, measurement_range=c.sensors.inertial_range)
         self.design_speed = c.grid_speed(c.speed)
         self.redesigns = 0
         self._last_time: float | None = None
@@ -493,8 +498,11 @@ class AdhesionEstimator:
             flags |= np.where(used < MIN_SPEED, FLAG_BITS["standstill"], 0)
             flags |= np.where(used > MAX_SPEED, FLAG_BITS["overspeed"], 0)
         usable = (flags & NO_ESTIMATE) == 0
-        missing = ~np.all(np.isfinite(z), axis=1)
+        with np.errstate(invalid="ignore"):
+            beyond = np.any(np.abs(z) >= np.asarray(self.config.sensors.inertial_range), axis=1)
+        missing = ~np.all(np.isfinite(z), axis=1) | beyond
         flags |= np.where(missing, FLAG_BITS["dropped"], 0)
+        flags |= np.where(beyond, FLAG_BITS["out_of_range"], 0)
         measurements = np.where(usable[:, None], z, np.nan)
 
         residuals = np.empty((n, len(self.labels)))
@@ -506,8 +514,11 @@ class AdhesionEstimator:
             if block > 0:
                 self._redesign(points[block - 1][1])
             if end > start:
+                restarts = int(self.bank.restarts[0]) + int(self.imm.restarts[0])
                 residuals[start:end] = self.bank.run(measurements[start:end]).residuals[:, 0]
                 probabilities[start:end] = self.imm.run(measurements[start:end]).probabilities[:, 0]
+                if int(self.bank.restarts[0]) + int(self.imm.restarts[0]) > restarts:  # a numerical safeguard
+                    flags[end - 1] |= FLAG_BITS["restarted"]
             design_speed[start:end] = self.design_speed
 
         accepted = usable & ~missing

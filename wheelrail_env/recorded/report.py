@@ -77,8 +77,9 @@ def _share(mask: np.ndarray) -> float:
 
 
 def summarise(series: EstimateSeries, stretches: tuple[Stretch, ...], redesigns: int) -> dict[str, Any]:
-    """Headline figures of a full-rate series, JSON-ready."""
-    estimated = series.has_estimate
+    """Headline figures of a full-rate series, JSON-ready. Its shares count only samples that carried
+    information: an estimate predicted through a dropped (missing or out-of-range) sample is no evidence."""
+    estimated = series.has_estimate & ~series.flag("dropped")
     counts = np.bincount(series.most_likely[estimated], minlength=len(series.labels))
     speed_known = ~series.flag("speed_assumed") & np.isfinite(series.speed)
     return {
