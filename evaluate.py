@@ -11,7 +11,10 @@ With no arguments it loads every agent shipped in models/ (small models that `py
   seeds for all: adhesion utilisation, time beyond the peak creepage, slip events, distance and energy.
 
 Prints the tables and writes results.json, estimation.csv, traction.csv, confusion.png, timeline.png and
-traction.png in --out. --curves FILE.json takes a list of curves, each tabulated
+traction.png in --out, whole or not at all: the run writes a hidden sibling folder and swaps it in when
+complete (Ctrl-C or a failure leaves the previous --out as it was); results.json and run.json carry the run id
+and every file's sha256; a second run on the same --out fails at once, and so does an unwritable --out, before
+any episode is recorded. --curves FILE.json takes a list of curves, each tabulated
 {"name": ..., "creep": [...], "adhesion": [...]} or parametric {"name": ..., "model": "polach" |
 "exponential" | "exponential-peak", "params": {...}} (wheelrail_env/physics/curve_file.py); a curve's true class
 follows from its peak adhesion.
@@ -37,6 +40,7 @@ from agents.data import record_episodes
 from agents.evaluation import confidence_metrics, estimation_metrics, run_estimator, run_traction, traction_metrics
 from agents.training import build_baseline, jsonable, single_thread
 from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
+from wheelrail_env._output import naming, output_folder
 from wheelrail_env.envs.config import adhesion_class, make_config
 from wheelrail_env.envs.tasks import class_names
 from wheelrail_env.errors import WheelrailError
@@ -46,6 +50,8 @@ ROOT = Path(__file__).resolve().parent
 #: Where the shipped models live; `python train.py --agent all --out models` rebuilds them.
 MODELS = ROOT / "models"
 BASELINES = (FullTorque.kind, ReactiveWSP.kind, OracleWSP.kind)
+#: What an evaluation writes in --out (a folder holding only these may be replaced by a new evaluation).
+RUN_FILES = ("results.json", "estimation.csv", "traction.csv", "confusion.png", "timeline.png", "traction.png")
 #: Speed (m/s) at which speed-dependent curves' peaks are reported in the curve table.
 REPORT_SPEED = 20.0
 
@@ -86,7 +92,8 @@ def _paper(argv: list[str]) -> int:
 
 def load_agents(runs: list[Path] | None, models: Path, baselines: bool) -> dict[str, Agent]:
     """Agents by display name: the given run folders, else every saved agent in ``models``, plus baselines."""
-    folders = runs if runs else sorted(p for p in models.glob("*") if (p / "agent.json").exists())
+    folders = runs if runs else sorted(p for p in models.glob("*")  # not the hidden leftovers of a killed run
+                                       if not p.name.startswith(".") and (p / "agent.json").exists())
     agents: dict[str, Agent] = {}
     for folder in folders:
         agent = load_agent(folder)
@@ -139,8 +146,10 @@ def evaluate_estimation(agents: dict[str, Agent], config, episodes: int, seed: i
         if confidence is not None:
             results[name].update(confidence)
     names = class_names(config)
-    plot_confusions(results, names, out / "confusion.png")
-    plot_timeline(recorded, pick_episode(recorded), estimates, peaks, names, out / "timeline.png")
+    with naming(out / "confusion.png") as path:
+        plot_confusions(results, names, path)
+    with naming(out / "timeline.png") as path:
+        plot_timeline(recorded, pick_episode(recorded), estimates, peaks, names, path)
     return results
 
 
@@ -155,7 +164,8 @@ def evaluate_traction(agents: dict[str, Agent], config, episodes: int, seed: int
             bar.n = (list(agents).index(name) + 1) * config.max_steps
             bar.refresh()
             results[name] = traction_metrics(runs[name], config)
-    plot_traction(runs, results, out / "traction.png")
+    with naming(out / "traction.png") as path:
+        plot_traction(runs, results, path)
     return results
 
 
@@ -203,7 +213,7 @@ def _write_csv(results: dict[str, Any], path: Path) -> None:
     rows = [{"agent": name, **{k: v for k, v in r.items() if not isinstance(v, (list, dict))}}
             for name, r in results.items()]
     if rows:
-        with open(path, "w", newline="") as handle:
+        with naming(path), open(path, "w", newline="") as handle:
             fields = list(dict.fromkeys(key for row in rows for key in row))  # every agent's, in first-seen order
             writer = csv.DictWriter(handle, fieldnames=fields, restval="")
             writer.writeheader()
@@ -227,30 +237,34 @@ def main(argv: list[str] | None = None) -> int:
         if not agents:
             raise WheelrailError(f"no agent to evaluate: {args.models} holds none and no --runs were given")
         config = make_config(**options)  # both tasks run the same held-out rails
-        args.out.mkdir(parents=True, exist_ok=True)
         by_task = {task: {n: a for n, a in agents.items() if a.task == task} for task in ("adhesion", "traction")}
-        estimation = {}
-        if by_task["adhesion"]:
-            estimation = evaluate_estimation(by_task["adhesion"], estimation_config(config, by_task["adhesion"]),
-                                             args.episodes, args.seed, args.workers, args.out)
-        traction = evaluate_traction(by_task["traction"], config, args.episodes, args.seed,
-                                     args.out) if by_task["traction"] else {}
+        with output_folder(args.out, "evaluate", known=RUN_FILES) as run:  # checked and locked before the work
+            estimation = {}
+            if by_task["adhesion"]:
+                estimation = evaluate_estimation(by_task["adhesion"], estimation_config(config, by_task["adhesion"]),
+                                                 args.episodes, args.seed, args.workers, run.path)
+            traction = evaluate_traction(by_task["traction"], config, args.episodes, args.seed,
+                                         run.path) if by_task["traction"] else {}
+            names = class_names(config)
+            curves = curve_table(config.conditions, config.thresholds)
+            print_tables(curves, estimation, traction, names)
+            _write_csv(estimation, run.path / "estimation.csv")
+            _write_csv(traction, run.path / "traction.csv")
+            settings = {"episodes": args.episodes, "seconds": args.seconds, "seed": args.seed,
+                        "curves": str(args.curves) if args.curves else "C_E, C_F, C_G, C_H",
+                        "agents": {name: agent.describe() for name, agent in agents.items()}}
+            results = {"run": {"id": run.run_id, "files": run.hashes()}, "settings": settings,
+                       "class_names": list(names), "heldout_curves": curves, "estimation": estimation,
+                       "traction": traction, "seconds": time.perf_counter() - started}
+            run.write_text("results.json", json.dumps(jsonable(results), indent=2) + "\n")
+            written = run.names()
+    except KeyboardInterrupt:
+        print(f"interrupted: {args.out} was left as it was", file=sys.stderr)
+        return 130
     except (WheelrailError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    names = class_names(config)
-    curves = curve_table(config.conditions, config.thresholds)
-    print_tables(curves, estimation, traction, names)
-    settings = {"episodes": args.episodes, "seconds": args.seconds, "seed": args.seed,
-                "curves": str(args.curves) if args.curves else "C_E, C_F, C_G, C_H",
-                "agents": {name: agent.describe() for name, agent in agents.items()}}
-    results = {"settings": settings, "class_names": list(names), "heldout_curves": curves,
-               "estimation": estimation, "traction": traction, "seconds": time.perf_counter() - started}
-    (args.out / "results.json").write_text(json.dumps(jsonable(results), indent=2) + "\n")
-    _write_csv(estimation, args.out / "estimation.csv")
-    _write_csv(traction, args.out / "traction.csv")
-    written = [p.name for p in sorted(args.out.iterdir()) if p.suffix in (".json", ".csv", ".png")]
-    print(f"\n{time.perf_counter() - started:.0f} s; wrote {', '.join(written)} in {args.out}")
+    print(f"\n{time.perf_counter() - started:.0f} s; wrote {', '.join(written)} and run.json in {args.out}")
     return 0
 
 

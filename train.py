@@ -4,6 +4,9 @@ policies.
 Each run goes into its own folder (--out): the agent (agent.json and its model files), train_config.json,
 the training curve (curve.csv, curve.png) and metrics.json with its figures on validation episodes (training
 conditions, other seeds). The held-out conditions are never used here; evaluate.py scores on them.
+A run folder is written whole or not at all: in a hidden sibling, swapped in when complete (an interrupted
+run leaves the previous folder as it was), with run.json listing the run id and every file's sha256; a
+second run on the same folder fails at once, and so does an unwritable one, before any training.
 
 Examples:
   python train.py --agent classifier --seed 0 --out runs/classifier
@@ -20,7 +23,8 @@ import time
 from pathlib import Path
 
 from agents import AGENTS
-from agents.training import train_agent
+from agents.training import RUN_FILES, train_agent
+from wheelrail_env._output import check_output
 from wheelrail_env.errors import WheelrailError
 
 #: What --agent all trains, in this order (the WSP baselines are rules; their folders are written too).
@@ -65,8 +69,14 @@ def main(argv: list[str] | None = None) -> int:
     kinds = ALL if args.agent == "all" else (args.agent,)
     base = args.out or Path("runs" if args.agent == "all" else f"runs/{args.agent}-seed{args.seed}")
     options = dict(args.option)
-    for kind in kinds:
-        out = base / kind if args.agent == "all" else base
+    folders = {kind: base / kind if args.agent == "all" else base for kind in kinds}
+    try:
+        for out in folders.values():  # every destination, before minutes of training go into the first
+            check_output(out, "train", RUN_FILES)
+    except WheelrailError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    for kind, out in folders.items():
         started = time.perf_counter()
         try:
             metrics = train_agent(kind, out, seed=args.seed, workers=args.workers, episodes=args.episodes,
@@ -75,6 +85,9 @@ def main(argv: list[str] | None = None) -> int:
         except WheelrailError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:
+            print(f"interrupted: {out} was left as it was", file=sys.stderr)
+            return 130
         figures = metrics["validation"]
         headline = (f"accuracy {figures['accuracy']:.3f}" if "accuracy" in figures
                     else f"utilisation {figures['utilisation']:.3f}, {figures['slip_events']} slip events")

@@ -12,6 +12,11 @@ Budgets (defaults fit in a few minutes each on 2 cores, see docs/agents.md for t
   validation accuracy as they are calibrated on more and more of them, the classifier's one row per epoch;
 * ppo, dqn, ppo-wsp: ``timesteps`` decisions, validated and checkpointed every ``eval_every``;
 * the WSP baselines are rules: their folder is written and validated, nothing is trained.
+
+The folder is written whole or not at all (:func:`wheelrail_env._output.output_folder`): training runs in a
+hidden sibling ``.NAME.tmp-<run id>`` that replaces ``out`` only once every file is written and flushed, with
+``run.json`` (run id, sha256 of every file) beside the agent; a second run on the same folder fails at once,
+and an unwritable destination fails before any training.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from wheelrail_env._output import naming, output_folder
 from wheelrail_env.envs.config import make_config
 from wheelrail_env.envs.observation import observation_names
 from wheelrail_env.envs.tasks import class_names
@@ -47,6 +53,9 @@ TRAIN_EPISODES = 1024
 VALIDATION_EPISODES = 256
 #: Episodes the traction baselines are validated on.
 TRACTION_VALIDATION_EPISODES = 64
+#: What a training run writes in its folder (any kind): a folder holding only these may be replaced by one.
+RUN_FILES = ("agent.json", "model.pt", "model.zip", "checkpoints", "train_config.json", "curve.csv", "curve.png",
+             "metrics.json")
 
 
 def _record(episodes: int, seed: int, workers: int, label: str, options: dict[str, Any]) -> Episodes:
@@ -146,16 +155,24 @@ def train_agent(kind: str, out: str | Path, seed: int = 0, workers: int = 1, epi
                 validation_episodes: int | None = None, timesteps: int | None = None, epochs: int | None = None,
                 env_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train (or, for a baseline, build) an agent of ``kind`` into the run folder ``out``; returns its
-    validation figures (also in ``out/metrics.json``)."""
+    validation figures (also in ``out/metrics.json``, with the run's id). The folder is replaced whole once
+    the run is done, or left as it was if it fails (an OutputError where the folder cannot be written: locked
+    by another run, not writable, no space; raised before any training)."""
     if kind not in AGENTS:
         raise AgentError(f"unknown agent kind {kind!r}; choose one of {', '.join(AGENTS)}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     single_thread()
     options = dict(env_options or {})
     make_config(**options)  # a bad option fails here, before any work
     episodes = TRAIN_EPISODES if episodes is None else episodes
     validation_episodes = VALIDATION_EPISODES if validation_episodes is None else validation_episodes
+    with output_folder(out, "train", known=RUN_FILES) as run:
+        metrics = _train_into(run.path, kind, seed, workers, episodes, validation_episodes, timesteps, epochs,
+                              options, run.run_id)
+    return metrics
+
+
+def _train_into(out: Path, kind: str, seed: int, workers: int, episodes: int, validation_episodes: int,
+                timesteps: int | None, epochs: int | None, options: dict[str, Any], run_id: str) -> dict[str, Any]:
     started = time.perf_counter()
     cls = AGENTS[kind]
     if kind == ThresholdClassifier.kind:
@@ -178,10 +195,12 @@ def train_agent(kind: str, out: str | Path, seed: int = 0, workers: int = 1, epi
               "python": platform.python_version()}
     if isinstance(agent, SB3Policy):
         record["policy"] = jsonable(asdict(type(agent).defaults))
-    (out / "train_config.json").write_text(json.dumps(record, indent=2) + "\n")
+    with naming(out / "train_config.json") as path:
+        path.write_text(json.dumps(record, indent=2) + "\n")
     write_curve(curve, out)
-    metrics = {"kind": kind, "training_seconds": seconds, "validation": figures}
-    (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
+    metrics = {"kind": kind, "run_id": run_id, "training_seconds": seconds, "validation": figures}
+    with naming(out / "metrics.json") as path:
+        path.write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
     return metrics
 
 
@@ -198,13 +217,14 @@ def write_curve(curve: list[dict[str, float]], out: Path) -> None:
     """curve.csv and curve.png of a training curve (nothing for an empty one)."""
     if not curve:
         return
-    with open(out / "curve.csv", "w", newline="") as handle:
+    with naming(out / "curve.csv") as path, open(path, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(curve[0]))
         writer.writeheader()
         writer.writerows(curve)
     from .plots import plot_curve
 
-    plot_curve(curve, out / "curve.png")
+    with naming(out / "curve.png") as path:
+        plot_curve(curve, path)
 
 
 def jsonable(value: Any) -> Any:

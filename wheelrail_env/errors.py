@@ -80,3 +80,13 @@ class ResetNeededError(WheelrailError, gym_error.ResetNeeded):
 
 class RenderModeError(WheelrailError, gym_error.Error):
     """An environment was asked for a render mode it does not offer (a Gymnasium Error)."""
+
+
+class OutputError(WheelrailError, OSError):
+    """An output (a run folder, a file) cannot be written: the destination is locked by another run, not
+    writable, short of space, or a write failed (a full disk). The message names the folder or the file and says
+    that the previous outputs were left as they were. Built as ``OutputError(errno, message, filename)`` (an
+    OSError's arguments, ``errno`` None where there is none) or ``OutputError(message)``."""
+
+    def __str__(self) -> str:  # the message alone, without OSError's "[Errno n]" prefix
+        return self.strerror if isinstance(self.strerror, str) else OSError.__str__(self)

@@ -146,7 +146,7 @@ def test_estimate_reads_the_simulate_csv_and_writes_its_outputs(estimated_run, c
     assert lines[0].startswith("time_s,speed_m/s,design_speed_m/s,torque_Nm,residual_filter_1")
     assert len(lines) == 1 + 40  # every 0.1 s
     document = json.loads((out / "estimate.json").read_text())
-    assert set(document) == {"settings", "assumptions", "summary", "rows"}
+    assert set(document) == {"run", "settings", "assumptions", "summary", "rows"}
     assert len(document["rows"]) == 40 and document["settings"]["sample_time_s"] == 0.001
     assert document["summary"]["low_adhesion_stretches"] and document["summary"]["speed_recorded"]
     assert (out / "estimate.png").read_bytes()[:8] == PNG_MAGIC

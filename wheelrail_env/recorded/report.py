@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .._output import naming
 from .estimate import FLAGS, EstimateSeries, flag_names
 
 #: A stretch counts when P(peak < threshold) exceeds this...
@@ -159,16 +160,21 @@ def table(series: EstimateSeries) -> dict[str, list]:
 def write_csv(series: EstimateSeries, path: Path) -> None:
     """estimate.csv: one row per (decimated) sample; empty cells where there is no value."""
     columns = table(series)
-    with open(path, "w", newline="") as handle:
+    with naming(path), open(path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(columns)
         writer.writerows(["" if v is None else v for v in row] for row in zip(*columns.values()))
 
 
 def write_json(path: Path, settings: dict[str, Any], assumptions: list[str], summary: dict[str, Any],
-               series: EstimateSeries) -> None:
-    """estimate.json: {"settings", "assumptions", "summary", "rows"} (rows: the decimated series, NaN as null)."""
+               series: EstimateSeries, run: dict[str, Any] | None = None) -> None:
+    """estimate.json: {"run", "settings", "assumptions", "summary", "rows"} (rows: the decimated series, NaN as
+    null; run: the run's id and the sha256 of the other files it wrote, {"id": ..., "files": {name: hash}},
+    left out where ``run`` is None)."""
     columns = table(series)
     rows = [dict(zip(columns, values)) for values in zip(*columns.values())]
     document = {"settings": settings, "assumptions": assumptions, "summary": summary, "rows": rows}
-    path.write_text(json.dumps(document, indent=1, allow_nan=False))
+    if run is not None:
+        document = {"run": run, **document}
+    with naming(path):
+        path.write_text(json.dumps(document, indent=1, allow_nan=False))

@@ -1,23 +1,34 @@
-"""Command line of the package: ``python -m wheelrail_env {simulate,estimate,paper,episode,conditions} ...``."""
+"""Command line of the package: ``python -m wheelrail_env {simulate,estimate,paper,episode,conditions} ...``.
+
+Every command's --out is written whole or not at all (:func:`wheelrail_env._output.output_folder`): checked
+and locked before the work, written into a hidden sibling and swapped in when complete, with run.json (run
+id, every file's sha256); a failure or Ctrl-C leaves the previous folder as it was."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from .._output import RunFolder, atomic_file, output_folder
 from ..envs.registration import ENVIRONMENTS
 from ..errors import ParameterError, WheelrailError
 from ..physics.conditions import RAIL_CONDITIONS
 from ..physics.track import ALIGNMENT_SPECTRUM_NAMES
+from .paper import OUTPUT_NAMES as PAPER_FILES
 from .paper import PaperConfig, reproduce, table1_markdown, write_outputs
 from .simulate import SimulationConfig, config_dict, simulate
 
 _DEFAULTS = SimulationConfig()
+#: What each command writes in its --out (a folder holding only these may be replaced by a new run).
+SIMULATE_FILES = ("signals.csv", "summary.json", "simulation.png")
+ESTIMATE_FILES = ("estimate.csv", "estimate.json", "estimate.png")
+EPISODE_FILES = ("episode.csv", "summary.json", "episode.png")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -131,8 +142,9 @@ def run_paper(args: argparse.Namespace) -> None:
     """Reproduce the paper with the parsed options; print Table 1 and what was written."""
     config = PaperConfig(seed=args.seed, seconds=args.seconds, repeats=args.repeats, filter3=args.filter3,
                          track=args.track, band_limit=args.band_limit or None)
-    result = reproduce(config)
-    written = write_outputs(result, args.out, plots=not args.no_plot)
+    with output_folder(args.out, "paper", known=PAPER_FILES) as run:
+        result = reproduce(config)
+        written = write_outputs(result, run.path, plots=not args.no_plot)
     print(f"Table 1: mean normalised RMS residual at the saturation region ({config.saturation_ratio:.0%} of "
           f"peak), {config.repeats} run(s) of {config.seconds:g} s per curve, filter 3 on {config.filter3}")
     print(table1_markdown(result))
@@ -146,18 +158,23 @@ def _simulate(args: argparse.Namespace) -> None:
     config = SimulationConfig(condition=args.condition, seconds=args.seconds, speed=args.speed,
                               traction=args.traction, ramp_seconds=args.ramp, track=args.track, seed=args.seed,
                               time_step=args.time_step, noise_factor=args.noise_factor)
-    record = simulate(config)
-    args.out.mkdir(parents=True, exist_ok=True)
     signals = args.csv if args.csv is not None else args.out / "signals.csv"
-    signals.parent.mkdir(parents=True, exist_ok=True)
-    record.write_csv(signals)
-    summary = record.summary()
-    (args.out / "summary.json").write_text(json.dumps({"config": config_dict(config), "summary": summary},
-                                                      indent=2))
-    if not args.no_plot:
-        from .plotting import plot_simulation  # matplotlib is imported only when a figure is wanted
+    inside = _inside(signals, args.out)
+    with output_folder(args.out, "simulate", known=SIMULATE_FILES) as run:
+        record = simulate(config)
+        summary = record.summary()
+        if inside is not None:
+            with run.writing(inside) as path:
+                record.write_csv(path)
+        run.write_text("summary.json", json.dumps({"config": config_dict(config), "summary": summary}, indent=2))
+        if not args.no_plot:
+            from .plotting import plot_simulation  # matplotlib is imported only when a figure is wanted
 
-        plot_simulation(record, args.out / "simulation.png")
+            with run.writing("simulation.png") as path:
+                plot_simulation(record, path)
+        if inside is None:  # a CSV outside --out is replaced on its own, atomically, just before the folder
+            with atomic_file(signals) as path:
+                record.write_csv(path)
     print(f"{summary['condition']}: peak adhesion {summary['peak_adhesion']:.3f} at creepage "
           f"{summary['peak_creepage']:.4f}")
     print(f"  final operating point: creepage {summary['final_creepage']:.4f}, adhesion used "
@@ -170,14 +187,21 @@ def _simulate(args: argparse.Namespace) -> None:
 
 
 def _estimate(args: argparse.Namespace) -> None:
+    if not (np.isfinite(args.every) and args.every >= 0.0):
+        raise ParameterError(f"--every must be a number of seconds >= 0 (0: every sample), got {args.every!r}")
+    units = unit_options(args.units)
+    with output_folder(args.out, "estimate", known=ESTIMATE_FILES) as run:  # checked and locked before the work
+        written = _estimate_into(run, args, units)
+    print(f"wrote {', '.join(written)} in {args.out}")
+
+
+def _estimate_into(run: RunFolder, args: argparse.Namespace, units: dict[str, str]) -> list[str]:
     from ..recorded.calibration import load_calibration
     from ..recorded.estimate import AdhesionEstimator, EstimatorConfig
     from ..recorded.recording import read_recording
     from ..recorded.report import format_summary, low_adhesion_stretches, summarise, write_csv, write_json
 
-    if not (np.isfinite(args.every) and args.every >= 0.0):
-        raise ParameterError(f"--every must be a number of seconds >= 0 (0: every sample), got {args.every!r}")
-    recording = read_recording(args.recording, unit_options(args.units))
+    recording = read_recording(args.recording, units)
     if args.speed is not None and recording.speed is not None:
         header = next(header for name, header, _ in recording.columns if name == "speed")
         raise ParameterError(f"--speed is for recordings without a speed column; {recording.source} has one "
@@ -196,19 +220,19 @@ def _estimate(args: argparse.Namespace) -> None:
     settings = {"recording": recording.source, "columns": [list(c) for c in recording.columns],
                 "every_s": args.every, "calibration": calibration.source if calibration else None,
                 **estimator.settings()}
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, args.out / "estimate.csv")
-    write_json(args.out / "estimate.json", settings, estimate_assumptions(recording, config, calibration, args),
-               summary, rows)
-    written = ["estimate.csv", "estimate.json"]
+    with run.writing("estimate.csv") as path:
+        write_csv(rows, path)
     if not args.no_plot:
         from .plotting import plot_estimate
 
-        plot_estimate(series, stretches, args.out / "estimate.png", f"{recording.source}: adhesion estimate")
-        written.append("estimate.png")
+        with run.writing("estimate.png") as path:
+            plot_estimate(series, stretches, path, f"{recording.source}: adhesion estimate")
+    with run.writing("estimate.json") as path:  # last: it holds the hashes of the others
+        write_json(path, settings, estimate_assumptions(recording, config, calibration, args), summary, rows,
+                   run={"id": run.run_id, "files": run.hashes()})
     for line in format_summary(recording.source, summary, series, stretches):
         print(line)
-    print(f"wrote {', '.join(written)} in {args.out}")
+    return [name for name in ESTIMATE_FILES if (run.path / name).exists()] + ["run.json"]
 
 
 def estimate_assumptions(recording, config, calibration, args: argparse.Namespace) -> list[str]:
@@ -246,8 +270,9 @@ def _episode(args: argparse.Namespace) -> None:
     if args.action is not None:
         constant = int(args.action) if args.env.endswith("Estimation-v0") else np.array([args.action], np.float32)
         policy = lambda observation, info: constant  # noqa: E731 - a one-line constant policy
-    record = run_episode(args.env, args.seed, policy, episode_seconds=args.seconds, split=args.split)
-    written = write_episode(record, args.out, plots=not args.no_plot)
+    with output_folder(args.out, "episode", known=EPISODE_FILES) as run:
+        record = run_episode(args.env, args.seed, policy, episode_seconds=args.seconds, split=args.split)
+        written = [run.final_path(path) for path in write_episode(record, run.path, plots=not args.no_plot)]
     summary = record.summary()
     shares = ", ".join(f"{region} {share:.0%}" for region, share in summary["region_share"].items())
     print(f"{args.env}, seed {args.seed}: {summary['decisions']} decisions, total reward "
@@ -278,8 +303,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             _episode(args)
         else:
             _conditions()
+    except KeyboardInterrupt:
+        print(f"interrupted: {getattr(args, 'out', 'the output')} was left as it was", file=sys.stderr)
+        return 130
     except (WheelrailError, ValueError, KeyError, OSError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
         print(f"error: {message}", file=sys.stderr)
         return 2
     return 0
+
+
+def _inside(path: Path, folder: Path) -> str | None:
+    """``path`` relative to ``folder`` (POSIX) where it lies inside it, else None."""
+    try:
+        return Path(os.path.realpath(path)).relative_to(os.path.realpath(folder)).as_posix()
+    except ValueError:
+        return None

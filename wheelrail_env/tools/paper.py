@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import naming
 from ..errors import ParameterError
 from ..estimation.bank import FilterBank
 from ..estimation.filters import SATURATION_RATIO, BankSetup, design_bank, paper_designs
@@ -58,6 +59,10 @@ FIGURE_RUNS = (
     ("C_D_saturation", "C_D", "saturation", 8),
     ("C_A_linear", "C_A", "linear", 9),
 )
+
+#: Every file :func:`write_outputs` may write (the command line replaces a folder holding only these).
+OUTPUT_NAMES = ("table1.json", "figures.json", "table1_filter3_C_H.json", "table1_filter3_C_D.json", "summary.json",
+                "table1.md", *(f"fig{number}_{key}.png" for key, _, _, number in FIGURE_RUNS), "table1.png")
 
 
 @dataclass(frozen=True)
@@ -197,13 +202,16 @@ def table1_markdown(result: PaperResult) -> str:
 
 
 def write_outputs(result: PaperResult, out: Path, plots: bool = True) -> list[Path]:
-    """table1.json, figures.json, table1.md, summary.json and (``plots``) fig6-9.png, table1.png in ``out``."""
+    """table1.json, figures.json, table1.md, summary.json and (``plots``) fig6-9.png, table1.png in ``out``
+    (plain writes into the folder: ``python -m wheelrail_env paper`` gives it a fresh temporary folder that it
+    swaps in whole, :func:`wheelrail_env._output.output_folder`)."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
 
     def dump(name: str, payload: object) -> None:
         path = out / name
-        path.write_text(json.dumps(payload, indent=2) + "\n")
+        with naming(path):
+            path.write_text(json.dumps(payload, indent=2) + "\n")
         written.append(path)
 
     dump("table1.json", result.table1)
@@ -213,18 +221,21 @@ def write_outputs(result: PaperResult, out: Path, plots: bool = True) -> list[Pa
     best = {key: result.best_filter(key) for key in [*result.table1, *result.figures]}
     dump("summary.json", {"config": asdict(result.config), "labels": list(result.labels), "best_filter": best})
     markdown = out / "table1.md"
-    markdown.write_text(table1_markdown(result) + "\n")
+    with naming(markdown):
+        markdown.write_text(table1_markdown(result) + "\n")
     written.append(markdown)
     if plots:
         from .plotting import plot_paper_figure, plot_table1  # matplotlib only when figures are wanted
 
         for key, curve, region, number in FIGURE_RUNS:
             path = out / f"fig{number}_{key}.png"
-            plot_paper_figure(result.time, result.histories[key], result.labels,
-                              f"Fig. {number}: residuals at the {region} region of {curve}", path,
-                              result.config.settle_seconds)
+            with naming(path):
+                plot_paper_figure(result.time, result.histories[key], result.labels,
+                                  f"Fig. {number}: residuals at the {region} region of {curve}", path,
+                                  result.config.settle_seconds)
             written.append(path)
         path = out / "table1.png"
-        plot_table1(result.table1, result.labels, path)
+        with naming(path):
+            plot_table1(result.table1, result.labels, path)
         written.append(path)
     return written

@@ -12,6 +12,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from .._output import naming
 from ..envs import registration  # noqa: F401 - the ids are registered on import of the package
 
 #: Columns of the record's truth, taken from ``info``.
@@ -55,7 +56,7 @@ class EpisodeRecord:
         for index in range(actions.shape[1]):
             columns[f"action_{index}"] = actions[:, index].tolist()
         columns["reward"] = self.rewards.tolist()
-        with open(path, "w", newline="") as handle:
+        with naming(path), open(path, "w", newline="") as handle:
             writer = csv.writer(handle)
             writer.writerow(columns)
             writer.writerows(zip(*columns.values()))
@@ -86,14 +87,17 @@ def run_episode(env_id: str, seed: int = 0, policy: Callable[[np.ndarray, dict],
 
 
 def write_episode(record: EpisodeRecord, out: Path, plots: bool = True) -> list[Path]:
-    """episode.csv, summary.json and (``plots``) episode.png in ``out``; returns the paths written."""
+    """episode.csv, summary.json and (``plots``) episode.png in ``out``; returns the paths written (plain writes:
+    ``python -m wheelrail_env episode`` gives it a temporary folder that it swaps in whole)."""
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "episode.csv", out / "summary.json"]
     record.write_csv(written[0])
-    written[1].write_text(json.dumps(record.summary(), indent=2) + "\n")
+    with naming(written[1]):
+        written[1].write_text(json.dumps(record.summary(), indent=2) + "\n")
     if plots:
         from .plotting import plot_episode  # matplotlib only when a figure is wanted
 
         written.append(out / "episode.png")
-        plot_episode(record, written[-1])
+        with naming(written[-1]):
+            plot_episode(record, written[-1])
     return written

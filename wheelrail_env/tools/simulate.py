@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import naming
 from ..errors import ParameterError
 from ..physics.conditions import creep_curve
 from ..physics.creep import CreepCurve
@@ -87,7 +88,7 @@ class SimulationRecord:
             columns[f"true_{name}_{units[name]}"] = self.signal(name)
         for name in MEASURED_CHANNELS:
             columns[f"measured_{name}_{units[name]}"] = self.measured[name][:, 0]
-        with open(path, "w", newline="") as handle:
+        with naming(path), open(path, "w", newline="") as handle:
             writer = csv.writer(handle)
             writer.writerow(columns)
             writer.writerows(zip(*(np.asarray(c).tolist() for c in columns.values())))
