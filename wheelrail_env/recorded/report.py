@@ -60,6 +60,7 @@ def low_adhesion_stretches(series: EstimateSeries, probability: float = STRETCH_
     """The low-adhesion stretches of a full-rate series (see the module docstring)."""
     with np.errstate(invalid="ignore"):
         low = series.probability_below > probability  # NaN (no estimate) is not low
+    low &= ~series.flag("gap")  # a stretch is what was seen: it never runs across a gap in the recording
     assumed = series.flag("speed_assumed")
     dt = series.sample_time
     found = []
