@@ -5,7 +5,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import wheelrail_env  # noqa: F401 - registers the ids
+import wheelrail_env  # registers the ids
+import wheelrail_env.errors
 from wheelrail_env.envs.config import (
     ADHESION_CLASS_NAMES,
     DEFAULT_HELDOUT_CONDITIONS,
@@ -15,6 +16,7 @@ from wheelrail_env.envs.config import (
     adhesion_class,
     make_config,
 )
+from wheelrail_env.errors import UnknownOptionError, WheelrailError
 from wheelrail_env.physics.conditions import creep_curve
 from wheelrail_env.physics.creep import ExponentialCurve
 
@@ -51,6 +53,29 @@ def test_make_config_replaces_fields():
 def test_unknown_option_is_named():
     with pytest.raises(ConfigError, match="'episode_length'"):
         make_config(episode_length=3.0)
+
+
+def test_unknown_option_is_a_type_error_worded_as_pythons():
+    """Libraries probe constructors with optional keywords and drop the refused one when the TypeError says
+    "unexpected keyword argument 'name'" (TorchRL's GymEnv passes frameskip)."""
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'") as raised:
+        make_config(frameskip=1)
+    assert isinstance(raised.value, UnknownOptionError) and isinstance(raised.value, WheelrailError)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make("WheelRail/TractionControl-v0", frameskip=1)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make_vec("WheelRail/TractionControl-v0", num_envs=2, frameskip=1)
+
+
+def test_a_bad_value_stays_a_value_error():
+    with pytest.raises(ConfigError) as raised:
+        make_config(episode_seconds=-1.0)
+    assert isinstance(raised.value, ValueError) and not isinstance(raised.value, TypeError)
+
+
+def test_config_error_is_one_class_wherever_it_is_imported_from():
+    assert ConfigError is wheelrail_env.ConfigError is wheelrail_env.errors.ConfigError
+    assert UnknownOptionError is wheelrail_env.UnknownOptionError and issubclass(UnknownOptionError, ConfigError)
 
 
 @pytest.mark.parametrize("option, value", [

@@ -10,12 +10,13 @@ environments in :mod:`config`, :mod:`scenario`, :mod:`fleet`, :mod:`observation`
 """
 
 from .envs.adhesion_env import AdhesionEstimationEnv
-from .envs.config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, ConfigError, EnvConfig, make_config
+from .envs.config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, EnvConfig, make_config
 from .envs.registration import ENVIRONMENTS, register_environments
 from .envs.traction_env import TractionControlEnv
 from .envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv
 from .errors import (
     CalibrationError,
+    ConfigError,
     DesignError,
     InputShapeError,
     InvalidSampleError,
@@ -25,6 +26,7 @@ from .errors import (
     SpeedRangeError,
     TimestampError,
     UnknownConditionError,
+    UnknownOptionError,
     UnknownUnitError,
     WheelrailError,
 )
@@ -60,5 +62,5 @@ __all__ = [
     "ADHESION_THRESHOLDS", "ENVIRONMENTS", "register_environments", "IMMEstimator", "IMMOutput", "ModelPeaks",
     "estimate_adhesion", "AdhesionEstimator", "EstimateSeries", "EstimatorConfig", "Sample", "Recording",
     "read_recording", "Calibration", "load_calibration", "RecordingError", "MissingColumnError", "UnknownUnitError",
-    "TimestampError", "CalibrationError",
+    "TimestampError", "CalibrationError", "UnknownOptionError",
 ]

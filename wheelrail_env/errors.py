@@ -2,7 +2,7 @@
 
 Every error subclasses both :class:`WheelrailError` (so that callers can catch all of ours at once) and the
 built-in exception a Python user would expect for that kind of mistake (``ValueError`` for bad values,
-``KeyError`` for unknown names).
+``KeyError`` for unknown names, ``TypeError`` for an unknown keyword argument).
 """
 
 from __future__ import annotations
@@ -14,6 +14,19 @@ class WheelrailError(Exception):
 
 class ParameterError(WheelrailError, ValueError):
     """A physical parameter is impossible (negative mass, NaN, zero speed...). The message names the field."""
+
+
+class ConfigError(ParameterError):
+    """An environment option is unknown or has an invalid value. The message names the option.
+
+    A bad value is a ``ValueError``; an unknown option raises the subclass :class:`UnknownOptionError`."""
+
+
+class UnknownOptionError(ConfigError, TypeError):
+    """An environment option that is not a field of EnvConfig: what Python raises for a function's unknown keyword
+    argument, a ``TypeError`` (whose message holds "unexpected keyword argument 'name'"), so that libraries that
+    probe constructors with optional keywords (TorchRL passes ``frameskip``) and drop the refused one work. Being a
+    :class:`ConfigError` as well, it is also caught by ``except ConfigError`` (and so ``except ValueError``)."""
 
 
 class CurveFileError(ParameterError):

@@ -2,8 +2,10 @@
 
 ``gymnasium.make(id, **options)`` accepts any of its fields as keyword arguments; :func:`make_config` turns
 them into a validated config and raises :class:`ConfigError` naming the option when one is unknown or
-invalid. Defaults reproduce the seed paper's setting (its four-filter bank, FRA-class track, MEMS sensors)
-inside randomised episodes; ``docs/environments.md`` explains each choice and the measurements behind it.
+invalid (an unknown one raises its subclass :class:`UnknownOptionError`, also a ``TypeError`` as for any
+unknown keyword argument; both live in errors.py). Defaults reproduce the seed paper's setting (its
+four-filter bank, FRA-class track, MEMS sensors) inside randomised episodes; ``docs/environments.md``
+explains each choice and the measurements behind it.
 
 Adhesion classes follow the paper's practical thresholds (sec. 4): at least 0.25 (traction and braking
 fine), 0.10 to 0.25 (braking fine, traction limited), 0.05 to 0.10, below 0.05. Class indices grow with the
@@ -18,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError, UnknownConditionError
+from ..errors import ConfigError, ParameterError, UnknownConditionError, UnknownOptionError
 from ..estimation.filters import paper_designs
 from ..estimation.imm import DEFAULT_SWITCH_RATE
 from ..physics.conditions import creep_curve
@@ -27,10 +29,6 @@ from ..physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams
 from ..physics.plant import MAX_TIME_STEP
 from ..physics.sensors import SensorSpec
 from ..physics.track import alignment_spectrum
-
-
-class ConfigError(ParameterError):
-    """An environment option is unknown or has an invalid value. The message names the option."""
 
 
 #: Lower edges (peak adhesion, -) of classes 1, 2, 3; class 0 lies below the first.
@@ -216,14 +214,17 @@ class EnvConfig:
 
 
 def make_config(config: EnvConfig | None = None, **options: Any) -> EnvConfig:
-    """``config`` (default EnvConfig()) with ``options`` replaced; raises ConfigError naming an unknown option."""
+    """``config`` (default EnvConfig()) with ``options`` replaced. An unknown option raises UnknownOptionError (a
+    ConfigError and a TypeError, worded as Python words an unexpected keyword argument), an invalid value
+    ConfigError (a ValueError); both name the option."""
     base = EnvConfig() if config is None else config
     if not isinstance(base, EnvConfig):
         raise ConfigError(f"config must be an EnvConfig, got {type(base).__name__}")
     valid = {f.name for f in fields(EnvConfig)}
     unknown = sorted(set(options) - valid)
     if unknown:
-        raise ConfigError(f"unknown environment option {unknown[0]!r}; valid options: {', '.join(sorted(valid))}")
+        raise UnknownOptionError(f"got an unexpected keyword argument {unknown[0]!r}: unknown environment option; "
+                                 f"valid options: {', '.join(sorted(valid))}")
     try:
         return replace(base, **options)
     except ConfigError:
