@@ -136,6 +136,13 @@ def test_derived_counts():
     assert np.isclose(config.decision_interval, config.decision_samples * config.time_step)
 
 
+@pytest.mark.parametrize("seconds, interval, steps", [(30.0, 0.1, 300), (5.05, 0.1, 51), (0.3, 0.1, 3), (0.1, 0.1, 1),
+                                                      (2.0, 0.05, 40), (1.0, 0.3, 4)])
+def test_max_steps_counts_the_decisions_until_the_time_limit(seconds, interval, steps):
+    """The environment truncates at the first decision whose end reaches episode_seconds (not a rounded ratio)."""
+    assert make_config(episode_seconds=seconds, decision_interval=interval).max_steps == steps
+
+
 @pytest.mark.parametrize("option, value", [
     ("design_params", "nominal"), ("design_params", {"wheelset_mass": 1000.0}), ("drop_fraction", 0.6),
     ("drop_fraction", -0.01), ("drop_fraction", float("nan")), ("drop_fraction", True), ("drop_fraction", "5%"),

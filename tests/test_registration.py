@@ -92,3 +92,66 @@ def test_variant_ids_fix_their_options():
     assert gym.make("WheelRail/BrakingControl-v0").unwrapped.config.mode == "braking"
     assert gym.make("WheelRail/AdhesionRegression-v0").unwrapped.config.action_type == "continuous"
     assert gym.make("WheelRail/TractionControl-v0").unwrapped.config.mode == "traction"
+
+
+def episode_length(env, action):
+    """Decisions until the episode ends, and its last step's (terminated, truncated)."""
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        steps += 1
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            return steps, (terminated, truncated)
+
+
+@pytest.mark.parametrize("options, steps", [({}, 300), ({"episode_seconds": 5.0}, 50), ({"episode_seconds": 5.05}, 51),
+                                            ({"episode_seconds": 40.0}, 400),
+                                            ({"episode_seconds": 2.0, "decision_interval": 0.05}, 40)])
+def test_made_envs_spec_carries_its_own_episode_length_and_nothing_cuts_it(options, steps):
+    """The registered spec holds no max_episode_steps (gymnasium would apply it as a fixed TimeLimit whatever the
+    options); each made env's spec holds its config's count, and the episode runs exactly that long, longer
+    than the default one included."""
+    env = gym.make("WheelRail/AdhesionEstimation-v0", **options)
+    assert env.spec.max_episode_steps == steps == env.unwrapped.config.max_steps
+    assert episode_length(env, 1) == (steps, (False, True))
+
+
+def test_no_id_registers_a_time_limit():
+    """A registered max_episode_steps would also be passed by make_vec to the native vector env."""
+    assert all(gym.spec(env_id).max_episode_steps is None for env_id in IDS)
+    assert not any(isinstance(w, gym.wrappers.TimeLimit) for w in wrapper_stack(gym.make(IDS[0])))
+
+
+def wrapper_stack(env):
+    while isinstance(env, gym.Wrapper):
+        yield env
+        env = env.env
+
+
+def test_the_episode_steps_wrapper_changes_no_step():
+    options = {"episode_seconds": 1.0}
+    made = gym.make("WheelRail/TractionControl-v0", **options)
+    plain = wheelrail_env.TractionControlEnv(**options)
+    first, second = made.reset(seed=5), plain.reset(seed=5)
+    np.testing.assert_array_equal(first[0], second[0])
+    for _ in range(12):  # past the episode's end at 10
+        a, b = made.step(np.array([0.3])), plain.step(np.array([0.3]))
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1:4] == b[1:4] and a[4].keys() == b[4].keys()
+        if a[2] or a[3]:
+            made.reset()
+            plain.reset()
+
+
+def test_gymnasiums_max_episode_steps_still_caps_the_episode():
+    env = gym.make("WheelRail/AdhesionEstimation-v0", max_episode_steps=7)
+    assert env.spec.max_episode_steps == 7 and episode_length(env, 0) == (7, (False, True))
+    longer = gym.make("WheelRail/AdhesionEstimation-v0", episode_seconds=1.0, max_episode_steps=50)
+    assert episode_length(longer, 0) == (10, (False, True))  # the environment's own limit comes first
+
+
+def test_a_made_envs_spec_remakes_the_same_env():
+    env = gym.make("WheelRail/BrakingControl-v0", episode_seconds=2.0)
+    again = gym.make(env.spec)
+    assert again.unwrapped.config == env.unwrapped.config and again.spec.max_episode_steps == 20

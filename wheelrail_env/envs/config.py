@@ -193,8 +193,9 @@ class EnvConfig:
 
     @property
     def max_steps(self) -> int:
-        """Decisions in an episode that runs to its time limit."""
-        return int(round(self.episode_seconds / self.decision_interval))
+        """Decisions in an episode that runs to its time limit: the first whose end reaches ``episode_seconds``
+        (to within adhesion_env.truncated_now's 1e-9 s), so ``episode_seconds=5.05`` gives 51 decisions of 0.1 s."""
+        return max(1, math.ceil((self.episode_seconds - 1e-9) / self.decision_interval))
 
     @property
     def conditions(self) -> tuple[CreepCurve, ...]:
