@@ -1,8 +1,9 @@
 """stable-baselines3 policies: PPO and DQN naming the adhesion class (AdhesionEstimation-v0), PPO as wheel-slip
 protection (TractionControl-v0).
 
-Training runs on wheelrail's native vector environment through :class:`agents.sb3_env.NativeVecEnv` (or, with
-``workers`` > 1, on stable-baselines3's ``SubprocVecEnv`` of that many single environments), wrapped as
+Training runs on wheelrail's native vector environment through
+:class:`wheelrail_env.envs.sb3_vec_env.NativeVecEnv` (or, with ``workers`` > 1, on stable-baselines3's
+``SubprocVecEnv`` of that many single environments), wrapped as
 
     VecNormalize(VecFrameStack(env, history), observations only)
 
@@ -28,10 +29,10 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 
+from wheelrail_env.envs.sb3_vec_env import NativeVecEnv
 from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
 from .base import Agent, AgentError, as_batch, episode_mask
-from .sb3_env import NativeVecEnv
 
 MODEL_FILE = "model.zip"
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN, "sac": SAC}

@@ -6,7 +6,9 @@ nonlinear wheelset, eqs. 1-9), :mod:`linear` (the small-signal models, eqs. 12-1
 estimator in :mod:`filters`, :mod:`bank`, :mod:`residuals` and :mod:`imm` (the Bayesian multiple-model
 estimator); estimation from recorded data in :mod:`recording`, :mod:`estimate` and :mod:`calibration`; the
 environments in :mod:`config`, :mod:`scenario`, :mod:`fleet`, :mod:`observation`, :mod:`adhesion_env`,
-:mod:`traction_env` and :mod:`vector_env`, registered with gymnasium on import (:mod:`registration`).
+:mod:`traction_env` and :mod:`vector_env`, registered with gymnasium on import (:mod:`registration`), and
+stable-baselines3's VecEnv over the native vector form (:mod:`sb3_vec_env`, ``wheelrail_env.NativeVecEnv``,
+imported on first use).
 """
 
 from .envs.adhesion_env import AdhesionEstimationEnv
@@ -48,6 +50,16 @@ from .tools.simulate import SimulationConfig, simulate
 register_environments()
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """``NativeVecEnv`` (envs/sb3_vec_env.py) loads stable-baselines3, which nothing else here needs: it is
+    imported on first use only, so ``import wheelrail_env`` works without stable-baselines3 installed."""
+    if name == "NativeVecEnv":
+        from .envs.sb3_vec_env import NativeVecEnv
+
+        return NativeVecEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "PAPER_CURVES", "RAIL_CONDITIONS", "CreepCurve", "ExponentialCurve", "PolachCurve", "TabulatedCurve",
