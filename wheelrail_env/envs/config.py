@@ -30,7 +30,6 @@ from ..physics.plant import MAX_TIME_STEP
 from ..physics.sensors import SensorSpec
 from ..physics.track import alignment_spectrum
 
-
 #: Lower edges (peak adhesion, -) of classes 1, 2, 3; class 0 lies below the first.
 ADHESION_THRESHOLDS = (0.05, 0.10, 0.25)
 #: Names of the default classes, index 0 (least grip) to 3 (most).
