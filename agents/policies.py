@@ -1,8 +1,9 @@
 """stable-baselines3 policies: PPO and DQN naming the adhesion class (AdhesionEstimation-v0), PPO as wheel-slip
 protection (TractionControl-v0).
 
-Training runs on wheelrail's native vector environment through :class:`agents.sb3_env.NativeVecEnv` (or, with
-``workers`` > 1, on stable-baselines3's ``SubprocVecEnv`` of that many single environments), wrapped as
+Training runs on wheelrail's native vector environment through
+:class:`wheelrail_env.envs.sb3_vec_env.NativeVecEnv` (or, with ``workers`` > 1, on stable-baselines3's
+``SubprocVecEnv`` of that many single environments), wrapped as
 
     VecNormalize(VecFrameStack(env, history), observations only)
 
@@ -45,10 +46,10 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecFrameStack, VecMo
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
+from wheelrail_env.envs.sb3_vec_env import NativeVecEnv
 from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
 from .base import AGENT_FILE, Agent, AgentError, as_batch, check_finite, episode_mask, load_weights, one_line
-from .sb3_env import NativeVecEnv
 
 #: The network's weights: torch.save of the policy's state dict.
 MODEL_FILE = "policy.pt"

@@ -9,16 +9,18 @@ The package is built in layers, each a subpackage that imports only the ones bel
 * :mod:`wheelrail_env.envs`: the Gymnasium environments, registered with gymnasium on import;
 * :mod:`wheelrail_env.tools`: simulation, the paper's reproduction, plots and the command line.
 
-The names most users need are re-exported here.
+The names most users need are re-exported here; ``wheelrail_env.NativeVecEnv`` (stable-baselines3's VecEnv over
+the native vector form, envs/sb3_vec_env.py) is imported on first use.
 """
 
 from .envs.adhesion_env import AdhesionEstimationEnv
-from .envs.config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, ConfigError, EnvConfig, make_config
+from .envs.config import ADHESION_CLASS_NAMES, ADHESION_THRESHOLDS, EnvConfig, make_config
 from .envs.registration import ENVIRONMENTS, register_environments
 from .envs.traction_env import TractionControlEnv
 from .envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv
 from .errors import (
     CalibrationError,
+    ConfigError,
     CurveFileError,
     DesignError,
     InputShapeError,
@@ -33,6 +35,7 @@ from .errors import (
     SpeedRangeError,
     TimestampError,
     UnknownConditionError,
+    UnknownOptionError,
     UnknownUnitError,
     WheelrailError,
 )
@@ -54,6 +57,17 @@ from .tools.simulate import SimulationConfig, simulate
 register_environments()
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> object:
+    """``NativeVecEnv`` (envs/sb3_vec_env.py) loads stable-baselines3, which nothing else here needs: it is
+    imported on first use only, so ``import wheelrail_env`` works without stable-baselines3 installed."""
+    if name == "NativeVecEnv":
+        from .envs.sb3_vec_env import NativeVecEnv
+
+        return NativeVecEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ADHESION_CLASS_NAMES",
@@ -104,6 +118,7 @@ __all__ = [
     "TractionControlEnv",
     "TractionControlVectorEnv",
     "UnknownConditionError",
+    "UnknownOptionError",
     "UnknownUnitError",
     "WheelRailVectorEnv",
     "WheelrailError",

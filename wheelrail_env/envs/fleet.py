@@ -34,12 +34,13 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
+from ..errors import ConfigError
 from ..estimation.bank import FilterBank
 from ..estimation.filters import KalmanBucyFilter, bank_designs
 from ..estimation.imm import IMMEstimator
 from ..physics.creep import CreepCurve
 from ..physics.plant import N_STATES, OMEGA_L, OMEGA_R, SIGNAL_NAMES, V, WheelsetPlant, X, Y, integrate
-from .config import REGIONS, SATURATION_UTILISATION, ConfigError, EnvConfig, adhesion_class
+from .config import REGIONS, SATURATION_UTILISATION, EnvConfig, adhesion_class
 from .scenario import TRACK_SPACING, Scenario, draw_scenario, track_length
 
 _SIGNAL = {name: i for i, name in enumerate(SIGNAL_NAMES)}
