@@ -19,6 +19,7 @@ from .envs.registration import ENVIRONMENTS, register_environments
 from .envs.traction_env import TractionControlEnv
 from .envs.vector_env import AdhesionEstimationVectorEnv, TractionControlVectorEnv, WheelRailVectorEnv
 from .errors import (
+    ArgumentTypeError,
     CalibrationError,
     ConfigError,
     CurveFileError,
@@ -26,6 +27,7 @@ from .errors import (
     InputShapeError,
     InvalidSampleError,
     MissingColumnError,
+    MissingDependencyError,
     NonFiniteStateError,
     OutputError,
     ParameterError,
@@ -75,6 +77,7 @@ __all__ = [
     "AdhesionEstimationEnv",
     "AdhesionEstimationVectorEnv",
     "AdhesionEstimator",
+    "ArgumentTypeError",
     "BankOutput",
     "BankSetup",
     "Calibration",
@@ -96,6 +99,7 @@ __all__ = [
     "InvalidSampleError",
     "KalmanBucyFilter",
     "MissingColumnError",
+    "MissingDependencyError",
     "ModelPeaks",
     "NonFiniteStateError",
     "OutputError",

@@ -103,3 +103,11 @@ class OutputError(WheelrailError, OSError):
 
     def __str__(self) -> str:  # the message alone, without OSError's "[Errno n]" prefix
         return self.strerror if isinstance(self.strerror, str) else OSError.__str__(self)
+
+
+class ArgumentTypeError(WheelrailError, TypeError):
+    """An argument is of the wrong type (a TypeError, as Python's own)."""
+
+
+class MissingDependencyError(WheelrailError, ImportError):
+    """An optional part of wheelrail needs a package that is not installed; the message names the extra."""

@@ -69,14 +69,14 @@ def _rollout(env, steps):
     return env.rollout(steps, policy=_policy, break_when_any_done=False)
 
 
-@pytest.mark.xfail(strict=False, reason="native vector env autoreset_mode: being added")
 @pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.DISABLED])
 def test_torchrl_gymwrapper_over_native_vector_env(mode):
     """GymWrapper accepts a gymnasium vector env whose ``autoreset_mode`` attribute is SAME_STEP or DISABLED;
     through it the native form must give exactly what it gives over gymnasium's SyncVectorEnv of single
     environments in the same mode: 4 x 100 steps across 20 resets, observations, rewards, flags and (SAME_STEP,
     where TorchRL reads ``info``) every info entry, the final observation and info of an episode included."""
-    native = gym.make_vec("WheelRail/AdhesionEstimation-v0", num_envs=4, autoreset_mode=mode, **SHORT)
+    native = gym.make_vec("WheelRail/AdhesionEstimation-v0", num_envs=4, autoreset_mode=mode, info_strings=False,
+                          **SHORT)
     assert native.autoreset_mode == mode and native.metadata["autoreset_mode"] == mode
     env = GymWrapper(native)
     check_env_specs(env, seed=0)

@@ -131,6 +131,10 @@ class EnvConfig:
     holds each model's probability at the decision (about 1 us more per sample and wheelset)."""
     imm_switch_rate: float = DEFAULT_SWITCH_RATE
     """The IMM's expected rate of switching between models, 1/s (imm.transition_matrix)."""
+    info_strings: bool = True
+    """Whether ``info`` carries the truth's four text entries (class_name, condition, region, track); False
+    leaves only numbers and arrays (their indices adhesion_class and region_index stay), which is what
+    libraries that turn ``info`` into tensors (TorchRL, RLlib) can hold."""
 
     # -- observation, action, reward ------------------------------------------------------------------------
     observation: str = "residuals+measured"
@@ -366,6 +370,7 @@ def _check_scalars(c: EnvConfig) -> None:
     _require(c.time_step <= c.window <= MAX_WINDOW_SECONDS, "window", c.window,
              f"must hold at least one sample and last at most {MAX_WINDOW_SECONDS:g} s")
     _require(isinstance(c.imm, (bool, np.bool_)), "imm", c.imm, "must be True or False")
+    _require(isinstance(c.info_strings, (bool, np.bool_)), "info_strings", c.info_strings, "must be True or False")
     _require(_is_number(c.imm_switch_rate) and c.imm_switch_rate >= 0.0, "imm_switch_rate", c.imm_switch_rate,
              "must be a rate >= 0 (1/s)")
     _require(_is_number(c.drop_fraction) and 0.0 <= c.drop_fraction <= 0.5, "drop_fraction", c.drop_fraction,

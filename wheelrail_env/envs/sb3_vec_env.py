@@ -29,13 +29,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
+from ..errors import ArgumentTypeError, ConfigError, InputShapeError, MissingDependencyError
+
 try:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 except ImportError as error:  # pragma: no cover - exercised in a subprocess without stable-baselines3
-    raise ImportError("wheelrail_env.envs.sb3_vec_env (NativeVecEnv) needs stable-baselines3: "
+    raise MissingDependencyError("wheelrail_env.envs.sb3_vec_env (NativeVecEnv) needs stable-baselines3: "
                       "pip install stable-baselines3") from error
 
-from ..errors import ConfigError, InputShapeError
 from .vector_env import WheelRailVectorEnv
 
 
@@ -46,7 +47,7 @@ class NativeVecEnv(VecEnv):
 
     def __init__(self, env: WheelRailVectorEnv, seed: int | None = None) -> None:
         if not isinstance(env, WheelRailVectorEnv):
-            raise TypeError(f"NativeVecEnv wraps a WheelRailVectorEnv (gymnasium.make_vec(id).unwrapped), got "
+            raise ArgumentTypeError(f"NativeVecEnv wraps a WheelRailVectorEnv (gymnasium.make_vec(id).unwrapped), got "
                             f"{type(env).__name__}")
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         if mode != AutoresetMode.NEXT_STEP:  # start_episodes after a done step is NEXT_STEP's bridge

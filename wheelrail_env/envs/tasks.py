@@ -30,6 +30,8 @@ from .config import ADHESION_CLASS_NAMES, EnvConfig, adhesion_class
 from .fleet import StepSummary, WheelsetFleet
 from .observation import build_observations, observation_names, observation_space
 
+#: The entries of ``info`` that hold text (EnvConfig.info_strings=False leaves them out).
+TEXT_INFO = ("class_name", "condition", "region", "track")
 #: Largest estimate of the continuous action, peak adhesion (-): the catalogue's curves peak at 0.03-0.41.
 ESTIMATE_RANGE = 0.5
 #: Width of one class step in the continuous reward, peak adhesion (-).
@@ -175,7 +177,10 @@ class Task(ABC):
         """(B, n_features) observations and the batch ``info`` (arrays over wheelsets) of the fleet's latest
         summary."""
         observations = build_observations(fleet.last, self.config, self._bounds, drive=self.drive)
-        return observations, fleet.last.info(self.class_names, self.config.imm)
+        info = fleet.last.info(self.class_names, self.config.imm)
+        if not self.config.info_strings:
+            info = {key: value for key, value in info.items() if key not in TEXT_INFO}
+        return observations, info
 
     def truncated(self, fleet: WheelsetFleet, terminated: np.ndarray) -> np.ndarray:
         """(B,) episodes that reached their time limit (or lowest speed) without terminating."""

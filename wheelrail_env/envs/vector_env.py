@@ -116,7 +116,7 @@ class WheelRailVectorEnv(VectorEnv):
                                       f"with at least one True, got {options['reset_mask']!r}")
             if not self._started and not mask.all():
                 raise ResetNeededError("the first reset() must reset every sub-environment")
-        if mask.all():
+        if not self._started:
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
         else:  # a sub-environment reset without a seed keeps its generator, as a single environment does
             for i in np.flatnonzero(mask):
