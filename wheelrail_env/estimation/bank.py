@@ -398,7 +398,8 @@ class FilterBank:
         self._covariance = None
         if self.time_varying:
             start = self._initial_covariance
-            self._covariance = np.array(np.broadcast_to(start, (self.batch_size,) + start.shape[1:]))
+            # order="C": a copy of a broadcast view keeps its layout, and numba compiles once more per layout
+            self._covariance = np.array(np.broadcast_to(start, (self.batch_size,) + start.shape[1:]), order="C")
 
     def _wheelset_index(self, which: int) -> int:
         return wheelset_index(which, self.batch_size)

@@ -347,8 +347,10 @@ class IMMEstimator:
             self._restarts[b] = 0
             return
         self._x = np.zeros((self.batch_size, self.n_models, N_STATES))
+        # order="C": a copy of a broadcast view keeps its layout (batch axis fastest), and numba compiles _run_imm
+        # once more for each layout it meets
         self._covariance = np.array(np.broadcast_to(self._start_covariance, (self.batch_size,)
-                                                    + self._start_covariance.shape[1:]))
+                                                    + self._start_covariance.shape[1:]), order="C")
         self._mu = np.tile(self.initial_probabilities, (self.batch_size, 1))
         self._restarts = np.zeros(self.batch_size, dtype=np.int64)
 
