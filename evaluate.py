@@ -30,17 +30,23 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
-from agents import AGENTS, Agent, load_agent
-from agents.data import record_episodes
-from agents.evaluation import confidence_metrics, estimation_metrics, run_estimator, run_traction, traction_metrics
-from agents.training import build_baseline, jsonable, single_thread
-from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
 from wheelrail_env.envs.adhesion_env import class_names
 from wheelrail_env.envs.config import adhesion_class, make_config
 from wheelrail_env.errors import WheelrailError
 from wheelrail_env.physics.curve_file import curve_to_json, load_curves
+
+try:
+    from tqdm import tqdm
+
+    from agents import AGENTS, Agent, load_agent
+    from agents.data import record_episodes
+    from agents.evaluation import confidence_metrics, estimation_metrics, run_estimator, run_traction, traction_metrics
+    from agents.training import build_baseline, jsonable, single_thread
+    from agents.wsp import FullTorque, OracleWSP, ReactiveWSP
+except ModuleNotFoundError as error:  # the agents extra is not installed
+    if error.name not in ("torch", "stable_baselines3", "tqdm", "matplotlib"):
+        raise
+    sys.exit(f'error: evaluate.py needs {error.name}, from the agents extra: pip install "wheelrail[agents]"')
 
 ROOT = Path(__file__).resolve().parent
 #: Where the shipped models live; `python train.py --agent all --out models` rebuilds them.

@@ -19,9 +19,15 @@ import sys
 import time
 from pathlib import Path
 
-from agents import AGENTS
-from agents.training import train_agent
 from wheelrail_env.errors import WheelrailError
+
+try:
+    from agents import AGENTS
+    from agents.training import train_agent
+except ModuleNotFoundError as error:  # the agents extra is not installed
+    if error.name not in ("torch", "stable_baselines3", "tqdm", "matplotlib"):
+        raise
+    sys.exit(f'error: train.py needs {error.name}, from the agents extra: pip install "wheelrail[agents]"')
 
 #: What --agent all trains, in this order (the WSP baselines are rules; their folders are written too).
 ALL = ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "full-torque", "reactive-wsp", "oracle-wsp")

@@ -278,7 +278,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             _episode(args)
         else:
             _conditions()
-    except (WheelrailError, ValueError, KeyError, OSError) as error:
+    except (WheelrailError, ValueError, KeyError, OSError, ModuleNotFoundError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
         print(f"error: {message}", file=sys.stderr)
         return 2

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+try:
+    import matplotlib
+except ModuleNotFoundError as error:  # an optional dependency: the plot extra
+    raise ModuleNotFoundError('the figures need matplotlib: pip install "wheelrail[plot]", or pass --no-plot',
+                              name="matplotlib") from error
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
