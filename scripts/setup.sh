@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Create .venv (if missing) and install wheelrail with its test extras (which include the agents extra).
-# Idempotent. constraints.txt holds torch to the CPU build; the package itself pins nothing.
+# Create .venv (if missing), install wheelrail with its test extras (which include the agents extra), and
+# compile the numba kernels. Idempotent. constraints.txt holds torch to the CPU build; the package itself pins
+# nothing. WHEELRAIL_NO_WARMUP=1 skips the compile step.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
@@ -8,3 +9,8 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[test]"
+# Compile every numba kernel now, or load it from the cache when it is there already (a few seconds), so that
+# the first real run does not spend its time compiling (wheelrail_env/tools/warmup.py).
+if [ "${WHEELRAIL_NO_WARMUP:-0}" != "1" ]; then
+    .venv/bin/python -m wheelrail_env warmup
+fi

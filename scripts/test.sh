@@ -2,8 +2,8 @@
 # Set up the venv and run the whole test suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
 # numba's on-disk cache does not notice when a kernel's callee in another module changes; start clean so the
-# tests always run the code in the tree (compiling costs a few seconds).
+# tests always run the code in the tree. The set-up's warm-up then compiles the kernels afresh from it.
 find wheelrail_env -name '*.nbi' -delete -o -name '*.nbc' -delete
+bash scripts/setup.sh
 .venv/bin/python -m pytest -q "$@"

@@ -1,4 +1,4 @@
-"""Command line of the package: ``python -m wheelrail_env {simulate,estimate,paper,episode,conditions} ...``."""
+"""Command line of the package: ``python -m wheelrail_env {simulate,estimate,paper,episode,conditions,warmup}``."""
 
 from __future__ import annotations
 
@@ -76,6 +76,10 @@ def _parser() -> argparse.ArgumentParser:
 
     commands.add_parser("conditions", help="list the catalogue of rail conditions",
                         description="List the named rail conditions with their peak adhesion and source.")
+    commands.add_parser("warmup", help="compile the numba kernels now (scripts/setup.sh runs this)",
+                        description="Compile every numba kernel of the package with the argument types it "
+                                    "uses, or load it from the on-disk cache, so that the first real run does "
+                                    "not spend its time compiling (wheelrail_env/tools/warmup.py).")
     return parser
 
 
@@ -264,6 +268,17 @@ def _conditions() -> None:
         print(f"{name:12s} {adhesion:8.3f} {creepage:12.4f}  {condition.description} [{condition.source}]")
 
 
+def _warmup() -> None:
+    import time
+
+    from .warmup import warmup
+
+    started = time.perf_counter()
+    seconds = warmup()
+    print(f"numba kernels compiled or loaded from the cache in {time.perf_counter() - started:.0f} s ("
+          + ", ".join(f"{name} {value:.1f} s" for name, value in seconds.items()) + ")")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status (2 for a bad argument, with a one-line message)."""
     args = _parser().parse_args(argv)
@@ -276,6 +291,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_paper(args)
         elif args.command == "episode":
             _episode(args)
+        elif args.command == "warmup":
+            _warmup()
         else:
             _conditions()
     except (WheelrailError, ValueError, KeyError, OSError, ModuleNotFoundError) as error:
