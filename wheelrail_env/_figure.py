@@ -9,13 +9,19 @@ from __future__ import annotations
 
 from typing import Any
 
+from .errors import MissingDependencyError
+
 
 def subplots(*grid: int, figsize: tuple[float, float], dpi: float | None = None, constrained_layout: bool = False,
              **subplot_options: Any) -> tuple[Any, Any]:
     """(figure, axes) as ``pyplot.subplots(*grid, figsize=..., **subplot_options)`` returns them, on an Agg
     canvas of its own: ``figure.savefig(path)`` writes it and ``figure.canvas.buffer_rgba()`` reads it."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ModuleNotFoundError:  # an optional dependency: the plot extra
+        raise MissingDependencyError('figures need matplotlib: pip install "wheelrail[plot]" (or pass --no-plot)') \
+            from None
 
     figure = Figure(figsize=figsize, dpi=dpi, layout="constrained" if constrained_layout else None)
     FigureCanvasAgg(figure)

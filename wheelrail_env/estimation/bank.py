@@ -459,7 +459,8 @@ class FilterBank:
         if self.time_varying:
             start = self._initial_covariance
             assert start is not None  # __init__ always sets it for a time-varying bank
-            self._covariance = np.array(np.broadcast_to(start, (self.batch_size,) + start.shape[1:]))
+            # order="C": a copy of a broadcast view keeps its layout, and numba compiles once more per layout
+            self._covariance = np.array(np.broadcast_to(start, (self.batch_size,) + start.shape[1:]), order="C")
 
     def _wheelset_index(self, which: int) -> int:
         return wheelset_index(which, self.batch_size)
