@@ -27,11 +27,11 @@ SCRIPT = textwrap.dedent("""
     import evaluate
     from wheelrail_env.tools.cli import main
     assert evaluate.main(["--episodes", "2", "--seconds", "1", "--out", out + "/evaluate"]) == 0
-    assert main(["simulate", "--seconds", "0.5", "--no-plot", "--csv", out + "/sim.csv", "--out", out]) == 0
+    assert main(["simulate", "--seconds", "0.5", "--no-plot", "--csv", out + "/sim.csv", "--out", out + "/sim"]) == 0
     assert main(["estimate", out + "/sim.csv", "--no-plot", "--out", out + "/estimate"]) == 0
     assert main(["paper", "--seconds", "5", "--repeats", "1", "--no-plot", "--out", out + "/paper"]) == 0
     for env in ("WheelRail/AdhesionEstimation-v0", "WheelRail/BrakingControl-v0"):
-        assert main(["episode", "--env", env, "--seconds", "0.5", "--no-plot", "--out", out + "/episode"]) == 0
+        assert main(["episode", "--env", env, "--seconds", "0.5", "--no-plot", "--out", out + "/" + env[10:]]) == 0
     missed = sorted(signatures() - warm)
     print("MISSED", len(missed))
     for name, attr, sig in missed:

@@ -20,7 +20,7 @@ def subplots(*grid: int, figsize: tuple[float, float], dpi: float | None = None,
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ModuleNotFoundError:  # an optional dependency: the plot extra
-        raise MissingDependencyError('figures need matplotlib: pip install "wheelrail[plot]" (or pass --no-plot)') \
+        raise MissingDependencyError('the figures need matplotlib: pip install "wheelrail[plot]", or pass --no-plot') \
             from None
 
     figure = Figure(figsize=figsize, dpi=dpi, layout="constrained" if constrained_layout else None)
