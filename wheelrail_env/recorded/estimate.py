@@ -34,7 +34,8 @@ Rules, sample by sample (the flags of :data:`FLAGS`):
 
 :meth:`AdhesionEstimator.run` processes a whole recording in blocks between redesign points through the
 compiled bank and IMM; :meth:`AdhesionEstimator.update` processes one sample through the same code, so that
-both give the same numbers (tested).
+both give the same numbers (tested); :meth:`AdhesionEstimator.run_chunks` runs the chunks of a recording read
+in pieces (recording.iter_recording) one after the other, again with the same numbers.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Iterator, Mapping, Sequence
+from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -56,7 +57,7 @@ from ..physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams
 from ..physics.sensors import SensorSpec
 from ..physics.track import alignment_spectrum
 from .calibration import Calibration
-from .recording import MAX_SAMPLE_TIME, Recording
+from .recording import MAX_SAMPLE_TIME, Recording, RecordingStream
 
 #: Per-sample flags, in bit order (see the module docstring).
 FLAGS = ("dropped", "standstill", "overspeed", "no_speed", "speed_held", "speed_assumed", "gap", "resampled",
@@ -348,9 +349,10 @@ class AdhesionEstimator:
         self.reset()
 
     @classmethod
-    def for_recording(cls, recording: Recording, config: EstimatorConfig = EstimatorConfig(),
+    def for_recording(cls, recording: Recording | RecordingStream, config: EstimatorConfig = EstimatorConfig(),
                       peaks: ModelPeaks | None = None) -> "AdhesionEstimator":
-        """An estimator designed at ``recording``'s sample interval (``config``'s other settings)."""
+        """An estimator designed at ``recording``'s sample interval (``config``'s other settings); a
+        Recording, or a RecordingStream (recording.iter_recording)."""
         return cls(dataclasses.replace(config, sample_time=recording.sample_time), peaks)
 
     def _designs(self, speed: float) -> tuple[KalmanBucyFilter, ...]:
@@ -437,6 +439,14 @@ class AdhesionEstimator:
         torque = recording.traction_torque if recording.traction_torque is not None else np.full(len(recording),
                                                                                                   np.nan)
         return self._process(recording.time, recording.inertial, recording.speed, torque, extra)
+
+    def run_chunks(self, chunks: Iterable[Recording]) -> Iterator[EstimateSeries]:
+        """Process a recording chunk by chunk, e.g. a RecordingStream (recording.iter_recording), yielding each
+        chunk's estimates when it is done: the numbers of :meth:`run` on the whole recording, bit for bit (the
+        filters, windows, probabilities and speed carry on from one chunk to the next), in memory bounded by
+        the chunk."""
+        for chunk in chunks:
+            yield self.run(chunk)
 
     def _speeds(self, speed: np.ndarray | None, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(speed used (n,), flags (n,)) from the speed channel (None: the constant config.speed)."""

@@ -172,13 +172,15 @@ def _simulate(args: argparse.Namespace) -> None:
 def _estimate(args: argparse.Namespace) -> None:
     from ..recorded.calibration import load_calibration
     from ..recorded.estimate import AdhesionEstimator, EstimatorConfig
-    from ..recorded.recording import read_recording
-    from ..recorded.report import format_summary, low_adhesion_stretches, summarise, write_csv, write_json
+    from ..recorded.recording import iter_recording
+    from ..recorded.report import format_summary
+    from ..recorded.running import EstimateOutputs
 
     if not (np.isfinite(args.every) and args.every >= 0.0):
         raise ParameterError(f"--every must be a number of seconds >= 0 (0: every sample), got {args.every!r}")
-    recording = read_recording(args.recording, unit_options(args.units))
-    if args.speed is not None and recording.speed is not None:
+    # read in chunks (two passes), estimated and written as they come: memory does not grow with the file
+    recording = iter_recording(args.recording, unit_options(args.units))
+    if args.speed is not None and recording.has("speed"):
         header = next(header for name, header, _ in recording.columns if name == "speed")
         raise ParameterError(f"--speed is for recordings without a speed column; {recording.source} has one "
                              f"({header!r})")
@@ -189,17 +191,15 @@ def _estimate(args: argparse.Namespace) -> None:
     config = EstimatorConfig(sample_time=recording.sample_time, track=args.track, switch_rate=switch_rate,
                              speed=defaults.speed if args.speed is None else args.speed)
     estimator = AdhesionEstimator(config, calibration)
-    series = estimator.run(recording)
-    stretches = low_adhesion_stretches(series)
-    summary = summarise(series, stretches, estimator.redesigns)
-    rows = series.decimate(args.every)
-    settings = {"recording": recording.source, "columns": [list(c) for c in recording.columns],
-                "every_s": args.every, "calibration": calibration.source if calibration else None,
-                **estimator.settings()}
     args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, args.out / "estimate.csv")
-    write_json(args.out / "estimate.json", settings, estimate_assumptions(recording, config, calibration, args),
-               summary, rows)
+    with EstimateOutputs(args.out, args.every, len(recording)) as outputs:
+        for part in estimator.run_chunks(recording):
+            outputs.add(part)
+        summary, stretches, series = outputs.finish(estimator.redesigns)  # series: the figure's samples
+        settings = {"recording": recording.source, "columns": [list(c) for c in recording.columns],
+                    "every_s": args.every, "calibration": calibration.source if calibration else None,
+                    **estimator.settings()}
+        outputs.write(settings, estimate_assumptions(recording, config, calibration, args))
     written = ["estimate.csv", "estimate.json"]
     if not args.no_plot:
         from .plotting import plot_estimate
@@ -214,7 +214,7 @@ def _estimate(args: argparse.Namespace) -> None:
 def estimate_assumptions(recording, config, calibration, args: argparse.Namespace) -> list[str]:
     """What the estimate assumed, in words, for estimate.json."""
     notes = list(recording.notes)
-    if recording.speed is None:
+    if not recording.has("speed"):
         source = "given by --speed" if args.speed is not None else "the design speed; give --speed to change it"
         notes.append(f"no speed column: the speed is taken as a constant {config.speed:g} m/s ({source}); "
                      "distances are not reported")
@@ -234,7 +234,7 @@ def estimate_assumptions(recording, config, calibration, args: argparse.Namespac
         if calibration.demand_edges:
             notes.append("model peaks by band of adhesion in use |torque| / (2 N r_o), edges "
                          + ", ".join(f"{e:g}" for e in calibration.demand_edges)
-                         + (" (from the torque column)" if recording.traction_torque is not None else
+                         + (" (from the torque column)" if recording.has("traction_torque") else
                             "; the recording has no torque column, so the overall peaks apply"))
     return notes
 
