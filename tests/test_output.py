@@ -319,7 +319,7 @@ def _recording(folder: Path) -> Path:
 
 
 def test_a_full_disk_during_estimate_names_the_file_and_keeps_the_old_outputs(tmp_path, monkeypatch, capsys):
-    from wheelrail_env.recorded import report
+    from wheelrail_env.recorded import running as report  # the streamed writers of estimate.csv and .json
     from wheelrail_env.tools.cli import main
 
     recording, out = _recording(tmp_path), tmp_path / "estimate"
@@ -346,7 +346,10 @@ def test_a_full_disk_during_estimate_names_the_file_and_keeps_the_old_outputs(tm
             def __exit__(self, *exc):
                 handle.close()
 
-        return FullDisk() if "w" in mode else handle
+            def __getattr__(self, name):  # close, closed, flush...: the real file's
+                return getattr(handle, name)
+
+        return FullDisk() if "w" in mode or "x" in mode else handle
 
     monkeypatch.setattr(report, "open", full_disk_open, raising=False)
     assert main(["estimate", str(recording), "--speed", "20", "--no-plot", "--out", str(out)]) == 2

@@ -27,7 +27,7 @@ from .simulate import SimulationConfig, config_dict, simulate
 if TYPE_CHECKING:
     from ..recorded.calibration import Calibration
     from ..recorded.estimate import EstimatorConfig
-    from ..recorded.recording import Recording
+    from ..recorded.recording import Recording, RecordingStream
 
 _DEFAULTS = SimulationConfig()
 #: What each command writes in its --out (a folder holding only these may be replaced by a new run).
@@ -212,11 +212,13 @@ def _estimate(args: argparse.Namespace) -> None:
 def _estimate_into(run: RunFolder, args: argparse.Namespace, units: dict[str, str]) -> list[str]:
     from ..recorded.calibration import load_calibration
     from ..recorded.estimate import AdhesionEstimator, EstimatorConfig
-    from ..recorded.recording import read_recording
-    from ..recorded.report import format_summary, low_adhesion_stretches, summarise, write_csv, write_json
+    from ..recorded.recording import iter_recording
+    from ..recorded.report import format_summary
+    from ..recorded.running import EstimateOutputs
 
-    recording = read_recording(args.recording, units)
-    if args.speed is not None and recording.speed is not None:
+    # read in chunks (two passes), estimated and written as they come: memory does not grow with the file
+    recording = iter_recording(args.recording, units)
+    if args.speed is not None and recording.has("speed"):
         header = next(header for name, header, _ in recording.columns if name == "speed")
         raise ParameterError(f"--speed is for recordings without a speed column; {recording.source} has one "
                              f"({header!r})")
@@ -227,33 +229,33 @@ def _estimate_into(run: RunFolder, args: argparse.Namespace, units: dict[str, st
     config = EstimatorConfig(sample_time=recording.sample_time, track=args.track, switch_rate=switch_rate,
                              speed=defaults.speed if args.speed is None else args.speed)
     estimator = AdhesionEstimator(config, calibration)
-    series = estimator.run(recording)
-    stretches = low_adhesion_stretches(series)
-    summary = summarise(series, stretches, estimator.redesigns)
-    rows = series.decimate(args.every)
-    settings = {"recording": recording.source, "columns": [list(c) for c in recording.columns],
-                "every_s": args.every, "calibration": calibration.source if calibration else None,
-                **estimator.settings()}
-    with run.writing("estimate.csv") as path:
-        write_csv(rows, path)
-    if not args.no_plot:
-        from .plotting import plot_estimate
+    with EstimateOutputs(run.path, args.every, len(recording)) as outputs:
+        with run.writing("estimate.csv"):  # a failed write (a full disk) names the file
+            for part in estimator.run_chunks(recording):
+                outputs.add(part)
+        summary, stretches, series = outputs.finish(estimator.redesigns)  # series: the figure's samples
+        settings = {"recording": recording.source, "columns": [list(c) for c in recording.columns],
+                    "every_s": args.every, "calibration": calibration.source if calibration else None,
+                    **estimator.settings()}
+        if not args.no_plot:
+            from .plotting import plot_estimate
 
-        with run.writing("estimate.png") as path:
-            plot_estimate(series, stretches, path, f"{recording.source}: adhesion estimate")
-    with run.writing("estimate.json") as path:  # last: it holds the hashes of the others
-        write_json(path, settings, estimate_assumptions(recording, config, calibration, args), summary, rows,
-                   run={"id": run.run_id, "files": run.hashes()})
+            with run.writing("estimate.png") as path:
+                plot_estimate(series, stretches, path, f"{recording.source}: adhesion estimate")
+        # estimate.json last: it holds the hashes of the others
+        with run.writing("estimate.json"):
+            outputs.write(settings, estimate_assumptions(recording, config, calibration, args),
+                          run=lambda: {"id": run.run_id, "files": run.hashes()})
     for line in format_summary(recording.source, summary, series, stretches):
         print(line)
     return [name for name in ESTIMATE_FILES if (run.path / name).exists()] + ["run.json"]
 
 
-def estimate_assumptions(recording: Recording, config: EstimatorConfig, calibration: Calibration | None,
-                         args: argparse.Namespace) -> list[str]:
+def estimate_assumptions(recording: Recording | RecordingStream, config: EstimatorConfig,
+                         calibration: Calibration | None, args: argparse.Namespace) -> list[str]:
     """What the estimate assumed, in words, for estimate.json."""
     notes = list(recording.notes)
-    if recording.speed is None:
+    if not recording.has("speed"):
         source = "given by --speed" if args.speed is not None else "the design speed; give --speed to change it"
         notes.append(f"no speed column: the speed is taken as a constant {config.speed:g} m/s ({source}); "
                      "distances are not reported")
@@ -273,7 +275,7 @@ def estimate_assumptions(recording: Recording, config: EstimatorConfig, calibrat
         if calibration.demand_edges:
             notes.append("model peaks by band of adhesion in use |torque| / (2 N r_o), edges "
                          + ", ".join(f"{e:g}" for e in calibration.demand_edges)
-                         + (" (from the torque column)" if recording.traction_torque is not None else
+                         + (" (from the torque column)" if recording.has("traction_torque") else
                             "; the recording has no torque column, so the overall peaks apply"))
     return notes
 
