@@ -44,6 +44,17 @@ except ModuleNotFoundError as error:  # the agents extra is not installed
 ALL = ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "full-torque", "reactive-wsp", "oracle-wsp")
 
 
+def _positive(text: str) -> int:
+    """A count of at least 1 (episodes, decisions, epochs, workers), for argparse."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def _option(text: str) -> tuple[str, object]:
     """KEY=VALUE with VALUE read as JSON where it parses (numbers, lists, true/false), else as a string."""
     if "=" not in text:
@@ -63,15 +74,15 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0, help="seed of every random source (default 0)")
     parser.add_argument("--out", type=Path, help="run folder (default runs/AGENT-seedN; with --agent all, one "
                                                  "subfolder per agent)")
-    parser.add_argument("--workers", type=int, default=1,
+    parser.add_argument("--workers", type=_positive, default=1,
                         help="worker processes: recording episodes (threshold, classifier, imm) or stable-baselines3 "
                              "SubprocVecEnv environments (RL; 1 = the native vector env in this process)")
-    parser.add_argument("--episodes", type=int,
+    parser.add_argument("--episodes", type=_positive,
                         help="training episodes of the calibrated and supervised agents (default 1024)")
-    parser.add_argument("--validation-episodes", type=int, help="validation episodes (default 256)")
-    parser.add_argument("--timesteps", type=int, help="training decisions of the RL agents (default: per agent, "
+    parser.add_argument("--validation-episodes", type=_positive, help="validation episodes (default 256)")
+    parser.add_argument("--timesteps", type=_positive, help="training decisions of the RL agents (default: per agent, "
                                                       "see docs/agents.md)")
-    parser.add_argument("--epochs", type=int, help="epochs of the torch classifier (default 12)")
+    parser.add_argument("--epochs", type=_positive, help="epochs of the torch classifier (default 12)")
     parser.add_argument("--option", type=_option, action="append", default=[], metavar="KEY=VALUE",
                         help="environment option (an EnvConfig field), repeatable, e.g. --option window=0.5")
     return parser

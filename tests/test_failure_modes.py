@@ -40,3 +40,56 @@ def test_an_absurd_row_interval_is_one_line_and_exit_code_2(tmp_path):
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "--every" in result.stderr
+
+
+# -- found by the hostile-user review of this issue -------------------------------------------------------------
+@pytest.mark.parametrize("make", ["fifo", "device"])
+def test_a_recording_that_is_no_regular_file_is_refused_at_once(tmp_path, make):
+    import os
+
+    path = tmp_path / "rec.csv"
+    if make == "fifo":
+        os.mkfifo(path)
+    target = str(path) if make == "fifo" else "/dev/zero"
+    result = subprocess.run([sys.executable, "-m", "wheelrail_env", "estimate", target, "--out", str(tmp_path / "o"),
+                             "--no-plot"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "regular file" in result.stderr
+
+
+def test_a_switch_rate_of_zero_is_refused_where_a_user_sets_it():
+    from wheelrail_env.envs.config import ConfigError, make_config
+    from wheelrail_env.recorded.estimate import EstimatorConfig
+
+    with pytest.raises(ConfigError, match="imm_switch_rate"):
+        make_config(None, imm=True, imm_switch_rate=0.0)
+    with pytest.raises(CalibrationError, match="switch_rate"):
+        calibration_from({"log_mean": [-1.0, -2.0], "log_std": [0.3, 0.3], "switch_rate": 0})
+    with pytest.raises(ParameterError, match="switch_rate"):
+        EstimatorConfig(switch_rate=1e9)
+
+
+@pytest.mark.parametrize("arguments", [["--episodes", "0"], ["--timesteps", "-5"], ["--epochs", "0"]])
+def test_train_refuses_counts_below_one_before_any_work(tmp_path, arguments):
+    result = subprocess.run([sys.executable, "train.py", "--agent", "threshold", *arguments, "--out",
+                             str(tmp_path / "run")], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "at least 1" in result.stderr and not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("curve", [
+    {"name": "x", "model": "polach", "params": {"mu0": 50, "fall_ratio": 0.4, "fall_rate": 0.6, "k_adhesion": 0.3,
+                                                 "k_slip": 0.1}},
+    {"name": "y", "model": "exponential-peak", "params": {"peak_adhesion": 10, "peak_creepage": 0.01,
+                                                           "fall_ratio": 0.5, "fall_rate": 10}},
+    {"name": "z", "model": "exponential", "params": {"static_friction": 0.3, "slope_at_zero": 1e-9,
+                                                      "fall_ratio": 0.5, "fall_rate": 10}},
+])
+def test_a_curve_no_rail_could_have_is_refused(tmp_path, curve):
+    import json
+
+    from wheelrail_env.errors import CurveFileError
+    from wheelrail_env.physics.curve_file import load_curves
+
+    path = tmp_path / "curves.json"
+    path.write_text(json.dumps([curve]))
+    with pytest.raises(CurveFileError, match="peak"):
+        load_curves(path)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import ConfigError, ParameterError, UnknownConditionError, UnknownOptionError
 from ..estimation.filters import paper_designs
-from ..estimation.imm import DEFAULT_SWITCH_RATE
+from ..estimation.imm import DEFAULT_SWITCH_RATE, SWITCH_RATE_RANGE, plausible_switch_rate
 from ..physics.conditions import creep_curve
 from ..physics.creep import CreepCurve
 from ..physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams
@@ -371,7 +371,7 @@ def _check_scalars(c: EnvConfig) -> None:
              f"must hold at least one sample and last at most {MAX_WINDOW_SECONDS:g} s")
     _require(isinstance(c.imm, (bool, np.bool_)), "imm", c.imm, "must be True or False")
     _require(isinstance(c.info_strings, (bool, np.bool_)), "info_strings", c.info_strings, "must be True or False")
-    _require(_is_number(c.imm_switch_rate) and c.imm_switch_rate >= 0.0, "imm_switch_rate", c.imm_switch_rate,
-             "must be a rate >= 0 (1/s)")
+    _require(plausible_switch_rate(c.imm_switch_rate), "imm_switch_rate", c.imm_switch_rate,
+             f"must be a rate in [{SWITCH_RATE_RANGE[0]:g}, {SWITCH_RATE_RANGE[1]:g}] 1/s")
     _require(_is_number(c.drop_fraction) and 0.0 <= c.drop_fraction <= 0.5, "drop_fraction", c.drop_fraction,
              "must lie in [0, 0.5]")

@@ -68,6 +68,18 @@ DEFAULT_SWITCH_RATE = 0.5
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
+#: The switching rates (1/s) a user may configure: from once in 1,000 s to 100 times a second. At 0 the mixing
+#: divides by a model's predicted probability, which underflows to 0 once the data rule the model out.
+SWITCH_RATE_RANGE = (1e-3, 100.0)
+
+
+def plausible_switch_rate(value: object) -> bool:
+    """Whether ``value`` is a number in SWITCH_RATE_RANGE (1/s), the range EnvConfig, the offline estimator's
+    config and calibrations accept."""
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.floating, np.integer)) and \
+        SWITCH_RATE_RANGE[0] <= float(value) <= SWITCH_RATE_RANGE[1]
+
+
 def transition_matrix(n_models: int, switch_rate: float, sample_time: float) -> np.ndarray:
     """(F, F) Markov matrix M_ij = P(model j at the next sample | model i now): stay with probability
     exp(-switch_rate sample_time), otherwise move to any other model alike."""

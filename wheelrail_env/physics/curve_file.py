@@ -41,7 +41,15 @@ from typing import Any, Callable
 
 from .._files import read_json
 from ..errors import CurveFileError, ParameterError
-from .creep import CreepCurve, ExponentialCurve, PolachCurve, TabulatedCurve, polach_stiffness
+from .creep import (
+    MAX_CREEPAGE,
+    MIN_PEAK_CREEPAGE,
+    CreepCurve,
+    ExponentialCurve,
+    PolachCurve,
+    TabulatedCurve,
+    polach_stiffness,
+)
 
 _TABLE_KEYS = ("creep", "adhesion")
 _MODEL_KEYS = ("model", "params")
@@ -167,11 +175,31 @@ def load_curves(path_or_data: str | os.PathLike | list) -> tuple[CreepCurve, ...
     for index, item in enumerate(data):
         entry = _Entry(source, index)
         curve = _curve(entry, item)
+        _check_plausible(entry, curve)
         if curve.name in seen:
             raise entry.fail(f"duplicate name: curves[{seen[curve.name]}] already has it")
         seen[curve.name] = index
         curves.append(curve)
     return tuple(curves)
+
+
+#: The range a curve's peak adhesion must lie in, -: the tabulated points' own limit (the highest measured
+#: wheel-rail adhesion, sanded dry rail, is about 0.6; Olofsson & Lewis 2006).
+PEAK_ADHESION_RANGE = (1e-3, 2.0)
+#: Speed (m/s) at which a speed-dependent curve's peak is checked.
+CHECK_SPEED = 20.0
+
+
+def _check_plausible(entry: _Entry, curve: CreepCurve) -> None:
+    """CurveFileError unless the curve peaks at a creepage in [MIN_PEAK_CREEPAGE, MAX_CREEPAGE) with an adhesion
+    in PEAK_ADHESION_RANGE: what a rail can be, and what the plant and the bank can represent."""
+    creepage, adhesion = curve.peak(CHECK_SPEED if curve.speed_dependent else None)
+    if not MIN_PEAK_CREEPAGE <= creepage < MAX_CREEPAGE:
+        raise entry.fail(f"the curve peaks at creepage {creepage:.3g}, outside [{MIN_PEAK_CREEPAGE:g}, "
+                         f"{MAX_CREEPAGE:g}): no rail saturates there")
+    low, high = PEAK_ADHESION_RANGE
+    if not low <= adhesion <= high:
+        raise entry.fail(f"the curve's peak adhesion {adhesion:.4g} is outside [{low:g}, {high:g}]")
 
 
 def _short(value: Any, limit: int = 60) -> str:

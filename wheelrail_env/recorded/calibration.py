@@ -27,7 +27,7 @@ import numpy as np
 
 from .._files import read_json
 from ..errors import CalibrationError, ParameterError
-from ..estimation.imm import ModelPeaks
+from ..estimation.imm import SWITCH_RATE_RANGE, ModelPeaks, plausible_switch_rate
 
 AGENT_FILE = "agent.json"
 
@@ -79,10 +79,9 @@ def calibration_from(document: object, source: str = "<calibration>") -> Calibra
         message = error.args[0] if isinstance(error, ParameterError) else error
         raise CalibrationError(f"calibration {source}: {message}") from None
     switch_rate = document.get("switch_rate")
-    if switch_rate is not None and (isinstance(switch_rate, bool) or not isinstance(switch_rate, (int, float))
-                                    or not math.isfinite(switch_rate) or switch_rate < 0.0):
-        raise CalibrationError(f"calibration {source}: switch_rate must be a number >= 0 (1/s), got "
-                               f"{switch_rate!r}")
+    if switch_rate is not None and not plausible_switch_rate(switch_rate):
+        raise CalibrationError(f"calibration {source}: switch_rate must be a rate in [{SWITCH_RATE_RANGE[0]:g}, "
+                               f"{SWITCH_RATE_RANGE[1]:g}] 1/s, got {switch_rate!r}")
     edges, bands = _demand_bands(document, peaks.n_models, source)
     return Calibration(peaks, None if switch_rate is None else float(switch_rate), source, edges, bands)
 

@@ -54,7 +54,14 @@ import numpy as np
 from ..errors import CalibrationError, DesignError, ParameterError, TimestampError
 from ..estimation.bank import FilterBank
 from ..estimation.filters import DesignPoint, KalmanBucyFilter, bank_designs
-from ..estimation.imm import DEFAULT_SWITCH_RATE, IMMEstimator, ModelPeaks, estimate_adhesion
+from ..estimation.imm import (
+    DEFAULT_SWITCH_RATE,
+    SWITCH_RATE_RANGE,
+    IMMEstimator,
+    ModelPeaks,
+    estimate_adhesion,
+    plausible_switch_rate,
+)
 from ..estimation.residuals import DEFAULT_BAND_LIMIT, window_samples
 from ..physics.conditions import creep_curve
 from ..physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams
@@ -116,9 +123,9 @@ class EstimatorConfig:
 
         positive("sample_time", self.sample_time, MAX_SAMPLE_TIME)
         positive("window", self.window)
-        if isinstance(self.switch_rate, bool) or not isinstance(self.switch_rate, (int, float)) or \
-                not (0.0 <= self.switch_rate < math.inf):
-            raise ParameterError(f"switch_rate must be a finite number >= 0 (1/s), got {self.switch_rate!r}")
+        if not plausible_switch_rate(self.switch_rate):
+            raise ParameterError(f"switch_rate must be a rate in [{SWITCH_RATE_RANGE[0]:g}, "
+                                 f"{SWITCH_RATE_RANGE[1]:g}] 1/s, got {self.switch_rate!r}")
         positive("threshold", self.threshold, 1.0)
         positive("design_speed_step", self.design_speed_step, MAX_SPEED)
         positive("max_catch_up", self.max_catch_up)

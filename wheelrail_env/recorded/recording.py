@@ -54,6 +54,7 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from .._files import check_regular_file
 from ..errors import MissingColumnError, ParameterError, RecordingError, TimestampError, UnknownUnitError
 from ..physics.params import STANDARD_GRAVITY
 
@@ -368,7 +369,9 @@ def parse_recording(lines: Iterable[str] | str, units: Mapping[str, str] | None 
 
 @contextmanager
 def _reading(path: Path, source: str) -> Iterator[io.TextIOBase]:
-    """The file opened for reading, its decoding and reading errors as RecordingErrors."""
+    """The file opened for reading, its decoding and reading errors as RecordingErrors; a path that is not a
+    regular file (a FIFO, which would block; /dev/zero, which never ends; a folder) is refused at once."""
+    check_regular_file(path, RecordingError, "recording")
     try:
         with open(path, newline="", encoding="utf-8-sig") as handle:
             yield handle
