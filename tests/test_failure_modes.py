@@ -33,7 +33,7 @@ def test_a_plausible_calibration_is_taken():
 
 def test_an_absurd_row_interval_is_one_line_and_exit_code_2(tmp_path):
     record = tmp_path / "rec.csv"
-    record.write_text("time_s,yaw_rate_rad_s,lateral_accel_m_s2\n" + "".join(
+    record.write_text("time_s,yaw_rate [rad/s],lateral_accel [m/s^2]\n" + "".join(
         f"{k * 1e-3},{1e-4 * (k % 7)},{1e-3 * (k % 5)}\n" for k in range(3000)))
     result = subprocess.run([sys.executable, "-m", "wheelrail_env", "estimate", str(record), "--out",
                              str(tmp_path / "out"), "--every", "1e300", "--speed", "20"],
@@ -93,3 +93,36 @@ def test_a_curve_no_rail_could_have_is_refused(tmp_path, curve):
     path.write_text(json.dumps([curve]))
     with pytest.raises(CurveFileError, match="peak"):
         load_curves(path)
+
+
+def test_timestamps_a_thousand_times_too_fine_are_refused_with_the_likely_mistake(tmp_path):
+    from wheelrail_env.errors import TimestampError
+    from wheelrail_env.recorded.recording import read_recording
+
+    path = tmp_path / "rec.csv"
+    path.write_text("time_ms,yaw_rate [rad/s],lateral_accel [m/s^2]\n" + "".join(f"{k * 1e-3},0.001,0.01\n"
+                                                                           for k in range(500)))
+    with pytest.raises(TimestampError, match="labelled as ms"):  # seconds written under a ms header: 1 MHz
+        read_recording(path)
+
+
+def test_a_low_adhesion_stretch_never_runs_across_a_gap_in_the_recording(tmp_path):
+    import csv
+    import json
+
+    source = tmp_path / "c_d.csv"
+    subprocess.run([sys.executable, "-m", "wheelrail_env", "simulate", "--condition", "C_D", "--seconds", "12",
+                    "--csv", str(source), "--out", str(tmp_path / "sim")], check=True, capture_output=True,
+                   timeout=300)
+    rows = list(csv.reader(source.open()))
+    kept = [rows[0]] + [row for row in rows[1:] if not 4.0 <= float(row[0]) < 9.0]  # a 5 s gap
+    gapped = tmp_path / "gapped.csv"
+    with gapped.open("w", newline="") as file:
+        csv.writer(file).writerows(kept)
+    result = subprocess.run([sys.executable, "-m", "wheelrail_env", "estimate", str(gapped), "--out",
+                             str(tmp_path / "out"), "--no-plot", "--calibration", "models/imm"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    stretches = json.loads((tmp_path / "out" / "estimate.json").read_text())["summary"]["low_adhesion_stretches"]
+    assert stretches, "C_D should show low adhesion on both sides of the gap"
+    assert not any(s["start_s"] < 4.0 and s["end_s"] > 9.0 for s in stretches)

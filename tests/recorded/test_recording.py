@@ -151,7 +151,7 @@ def test_missing_time_is_refused():
 @pytest.mark.parametrize("interval", [0.2, 1.0])
 def test_sample_interval_above_a_tenth_of_a_second_is_refused(interval):
     text = csv_text("time,yaw_rate,lateral_accel", [(k * interval, 1, 1) for k in range(5)])
-    with pytest.raises(TimestampError, match=r"outside \(0, 0.1\] s"):
+    with pytest.raises(TimestampError, match=r"outside \[5e-05, 0.1\] s"):
         parse_recording(text)
 
 

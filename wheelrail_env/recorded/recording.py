@@ -64,8 +64,10 @@ JITTER_TOLERANCE = 0.01
 GAP_INTERVALS = 3.0
 #: Longest sample interval accepted, s (the filters are designed at the recording's interval).
 MAX_SAMPLE_TIME = 0.1
-#: Shortest, s: no inertial sensor samples above 1 MHz; below it the timestamps are a unit mistake or rounding.
-MIN_SAMPLE_TIME = 1e-6
+#: Shortest, s: a train's inertial sensors sample at 100 Hz to a few kHz (MEMS IMUs at most about 8 kHz, e.g.
+#: the ADIS16475's 2 kHz); faster than 20 kHz the timestamps are a unit mistake (seconds labelled as ms) or
+#: rounding.
+MIN_SAMPLE_TIME = 5e-5
 #: Resampling may not make the recording longer than this many times its rows (plus MIN_GRID_ALLOWANCE): a
 #: file with a gap of hours would otherwise fill memory with NaN.
 MAX_GRID_GROWTH = 10
@@ -577,9 +579,9 @@ def _rounded_interval(median: float, source: str) -> float:
     """The sample interval of a median step: 12 digits (0.001, not 0.0010000000000000009), in range."""
     interval = float(f"{median:.12g}")
     if not (MIN_SAMPLE_TIME <= interval <= MAX_SAMPLE_TIME):
-        raise TimestampError(f"{source}: sample interval {interval:g} s is outside (0, {MAX_SAMPLE_TIME:g}] s "
-                             f"(the filters are designed at the recording's interval; at least "
-                             f"{MIN_SAMPLE_TIME:g} s)")
+        hint = " (timestamps in s labelled as ms?)" if interval < MIN_SAMPLE_TIME else ""
+        raise TimestampError(f"{source}: sample interval {interval:g} s is outside [{MIN_SAMPLE_TIME:g}, "
+                             f"{MAX_SAMPLE_TIME:g}] s, the sample rates of a train's inertial sensors{hint}")
     return interval
 
 
