@@ -26,6 +26,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _speed  # noqa: E402
@@ -96,6 +97,22 @@ def track_value(values: np.ndarray, count: int, inverse_spacing: float, periodic
     return float(values[index] + (position - index) * (values[index + 1] - values[index]))
 
 
+def rk4_steps(state: np.ndarray, rates: Callable[[np.ndarray], np.ndarray], n_steps: int, time_step: float,
+              substeps_of: Callable[[np.ndarray], int]) -> np.ndarray:
+    """``state`` advanced ``n_steps`` steps of ``time_step`` by classical RK4, each step split into
+    ``substeps_of(state)`` equal substeps as the plant splits it; the references' shared loop."""
+    for _ in range(n_steps):
+        substeps = substeps_of(state)
+        h = time_step / substeps
+        for _ in range(substeps):
+            k1 = rates(state)
+            k2 = rates(state + 0.5 * h * k1)
+            k3 = rates(state + 0.5 * h * k2)
+            k4 = rates(state + h * k3)
+            state = state + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return state
+
+
 def python_rk4(plant: WheelsetPlant, torque: float, n_steps: int) -> np.ndarray:
     """Wheelset 0 of ``plant`` advanced ``n_steps`` steps from its reset state by classical RK4 in a Python loop,
     ``state_derivative`` at every stage; returns the final state (the plant is left as it was)."""
@@ -108,17 +125,8 @@ def python_rk4(plant: WheelsetPlant, torque: float, n_steps: int) -> np.ndarray:
         return state_derivative(state, params, curve, torque,
                                 track_value(values, count, inverse_spacing, periodic, state[X]))
 
-    state = plant.state[0].copy()
-    for _ in range(n_steps):
-        substeps = substep_count(stiffness, state[V], time_step)
-        h = time_step / substeps
-        for _ in range(substeps):
-            k1 = rates(state)
-            k2 = rates(state + 0.5 * h * k1)
-            k3 = rates(state + 0.5 * h * k2)
-            k4 = rates(state + h * k3)
-            state = state + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    return state
+    return rk4_steps(plant.state[0].copy(), rates, n_steps, time_step,
+                     lambda state: substep_count(stiffness, state[V], time_step))
 
 
 def scipy_rk45(plant: WheelsetPlant, torque: float, seconds: float) -> tuple[np.ndarray, int]:
@@ -219,17 +227,8 @@ def numpy_rk4(plant: WheelsetPlant, torque: float, n_steps: int) -> np.ndarray:
         track_y = numpy_track(values, count, 1.0 / spacing, periodic, state[:, X])
         return numpy_rates(state, params, family, coefficients, torques, track_y)
 
-    state = plant.state.copy()
-    for _ in range(n_steps):
-        substeps = max(1, int(np.ceil(np.max(stiffness / state[:, V]) * time_step / STABILITY_LIMIT)))
-        h = time_step / substeps
-        for _ in range(substeps):
-            k1 = rates(state)
-            k2 = rates(state + 0.5 * h * k1)
-            k3 = rates(state + 0.5 * h * k2)
-            k4 = rates(state + h * k3)
-            state = state + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    return state
+    return rk4_steps(plant.state.copy(), rates, n_steps, time_step,
+                     lambda state: max(1, int(np.ceil(np.max(stiffness / state[:, V]) * time_step / STABILITY_LIMIT))))
 
 
 # ---------------------------------------------------------------------------------------------------------
