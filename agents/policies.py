@@ -11,9 +11,13 @@ so the policy sees the last ``history`` observations (zeros before an episode's 
 running statistics of the stacked vector (this order keeps the off-policy replay buffers, which store the
 unnormalised observation, consistent). The statistics are frozen after training and saved in agent.json;
 :meth:`SB3Policy.predict` replays the same normalisation and stacking, so a loaded policy decides as the
-trained one did. Validation (EvalCallback, training conditions, the run seed's validation block of agents/seeds.py,
-apart from its training block) runs every
-``eval_every`` steps, and a checkpoint is written as often.
+trained one did. A policy trained with ``observe_previous_estimate`` (the previous answer in its observation,
+for a ``change_penalty``) keeps those features out of its ``feature_names`` and appends its own last answer
+itself (:attr:`SB3Policy.feedback`): it answers the recorded observations every other agent answers, and
+decides as it did in the environment that supplied them.
+
+Validation (EvalCallback, training conditions, the run seed's validation block of agents/seeds.py, apart from
+its training block) runs every ``eval_every`` steps, and a checkpoint is written as often.
 
 A saved policy is not stable-baselines3's ``model.zip``, whose ``data`` holds cloudpickled objects that
 ``PPO.load`` unpickles, running whatever code they carry. It is the network's weights alone, ``policy.pt``
@@ -47,6 +51,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv, VecFrameStack, VecMo
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
+from wheelrail_env.envs.observation import PREVIOUS_PREFIX, previous_one_hot
 from wheelrail_env.envs.sb3_vec_env import NativeVecEnv
 from wheelrail_env.envs.vector_env import WheelRailVectorEnv
 
@@ -54,6 +59,10 @@ from .base import AGENT_FILE, Agent, AgentError, as_batch, check_finite, episode
 from .heldout import check_training_options
 from .seeds import check_run_seed, training_seed, validation_seed
 
+#: Environment options of training that a deployed estimation policy supplies itself (its previous answer,
+#: :attr:`SB3Policy.feedback`) or that only weigh the reward of that answer: the episodes it answers are recorded
+#: without them.
+FED_BACK_OPTIONS = ("observe_previous_estimate", "change_penalty")
 #: The network's weights: torch.save of the policy's state dict.
 MODEL_FILE = "policy.pt"
 #: stable-baselines3's archive, which earlier versions saved; it can carry code, so it is never loaded.
@@ -134,18 +143,26 @@ class SB3Policy(Agent):
 
     def __init__(self, feature_names: tuple[str, ...], model: BaseAlgorithm | BasePolicy, history: int,
                  obs_mean: np.ndarray, obs_var: np.ndarray, clip: float = 10.0, epsilon: float = 1e-8,
-                 env_options: dict[str, Any] | None = None) -> None:
+                 env_options: dict[str, Any] | None = None, feedback: int = 0) -> None:
         super().__init__(feature_names)
         self.policy: BasePolicy = model.policy if isinstance(model, BaseAlgorithm) else model
         """The network (a trained algorithm's policy; a loaded agent has no algorithm)."""
         if int(history) < 1:
             raise AgentError(f"{self.kind}: the history must hold at least one observation, got {history!r}")
         self.history = int(history)
-        shape = (self.history * self.n_features,)
+        if isinstance(feedback, bool) or not isinstance(feedback, int) or feedback < 0 \
+                or (feedback and self.task != "adhesion"):
+            raise AgentError(f"{self.kind}: feedback must be 0 or, for an adhesion policy, the number of classes, "
+                             f"got {feedback!r}")
+        self.feedback = feedback
+        """Classes of the one-hot previous answer the policy appends to each observation itself (0: none); a
+        policy trained with ``observe_previous_estimate`` (the environment's previous_class_* features) feeds
+        its own last answer back, so it answers the same observations as every other agent."""
+        shape = (self.history * self.n_inputs,)
         for name, values in (("obs_mean", obs_mean), ("obs_var", obs_var)):
             if np.shape(values) != shape:
                 raise AgentError(f"{self.kind}: normalisation statistics ({name}) of shape {np.shape(values)} do "
-                                 f"not fit {self.history} stacked observations of {self.n_features} features")
+                                 f"not fit {self.history} stacked inputs of {self.n_inputs} features")
         self.obs_mean = check_finite(f"{self.kind}: obs_mean", obs_mean, shape)
         self.obs_var = check_finite(f"{self.kind}: obs_var", obs_var, shape)
         self.clip = float(clip)
@@ -153,7 +170,13 @@ class SB3Policy(Agent):
         if np.any(self.obs_var < 0) or not (self.clip > 0 and self.epsilon > 0):
             raise AgentError(f"{self.kind}: obs_var must be at least 0, clip and epsilon positive")
         self.env_options = dict(env_options or {})
-        self._stack = np.zeros((0, self.history * self.n_features), dtype=np.float32)
+        self._stack = np.zeros((0, self.history * self.n_inputs), dtype=np.float32)
+        self._previous = np.zeros(0, dtype=np.int64)  # each row's last answer (feedback); -1: none yet
+
+    @property
+    def n_inputs(self) -> int:
+        """Features of one input to the network: the observation's and the fed-back previous answer's."""
+        return self.n_features + self.feedback
 
     # -- training ------------------------------------------------------------------------------------------
     @classmethod
@@ -203,8 +226,10 @@ class SB3Policy(Agent):
         # stable-baselines3 declares obs_rms as the dict of a Dict observation space; a Box space's is one
         # RunningMeanStd (its own assignment carries a type: ignore)
         statistics = cast(RunningMeanStd, env.obs_rms)
-        policy = cls(_feature_names(cls.env_id, config.env_options), model, config.history,
-                     statistics.mean, statistics.var, env.clip_obs, env.epsilon, config.env_options)
+        names = _feature_names(cls.env_id, config.env_options)
+        observed = tuple(name for name in names if not name.startswith(PREVIOUS_PREFIX))  # the rest are fed back
+        policy = cls(observed, model, config.history, statistics.mean, statistics.var, env.clip_obs, env.epsilon,
+                     config.env_options, feedback=len(names) - len(observed))
         curve = recorder.rows
         env.close()
         validation.close()
@@ -220,12 +245,18 @@ class SB3Policy(Agent):
         values, single = as_batch(observation, self.n_features)
         start = episode_mask(episode_start, len(values))
         if self._stack.shape[0] != len(values):
-            self._stack = np.zeros((len(values), self.history * self.n_features), dtype=np.float32)
+            self._stack = np.zeros((len(values), self.history * self.n_inputs), dtype=np.float32)
+            self._previous = np.full(len(values), -1, dtype=np.int64)
         self._stack[start] = 0.0  # as VecFrameStack after a reset
-        self._stack = np.roll(self._stack, -self.n_features, axis=1)
-        self._stack[:, -self.n_features:] = values
+        if self.feedback:  # the environment's previous_class_* features, from this policy's own answers
+            self._previous[start] = -1
+            values = np.concatenate([values, previous_one_hot(self._previous, self.feedback)], axis=1)
+        self._stack = np.roll(self._stack, -self.n_inputs, axis=1)
+        self._stack[:, -self.n_inputs:] = values
         actions, _ = self.policy.predict(self._normalise(self._stack), deterministic=True)
         actions = self._format(np.asarray(actions))
+        if self.feedback:
+            self._previous = actions.astype(np.int64).reshape(-1).copy()
         return actions[0] if single else actions
 
     def _format(self, actions: np.ndarray) -> np.ndarray:
@@ -240,7 +271,7 @@ class SB3Policy(Agent):
     def settings(self) -> dict[str, Any]:
         return {"history": self.history, "obs_mean": self.obs_mean.tolist(), "obs_var": self.obs_var.tolist(),
                 "clip": self.clip, "epsilon": self.epsilon, "env_options": self.env_options,
-                "policy": policy_to_json(self.policy, self.algorithm)}
+                "feedback": self.feedback, "policy": policy_to_json(self.policy, self.algorithm)}
 
     def _save_model(self, folder: Path) -> None:
         buffer = io.BytesIO()
@@ -263,8 +294,9 @@ class SB3Policy(Agent):
         if "policy" not in settings:
             raise AgentError(f"{folder / AGENT_FILE} has no description of the network (settings['policy'])")
         policy = policy_from_json(settings.pop("policy"), cls.algorithm, folder / AGENT_FILE)
-        history = settings.get("history")
-        n_inputs = history * len(feature_names) if isinstance(history, int) else None
+        history, feedback = settings.get("history"), settings.get("feedback", 0)
+        n_inputs = history * (len(feature_names) + feedback) \
+            if isinstance(history, int) and isinstance(feedback, int) else None
         _check_spaces(cls, policy, n_inputs, folder / AGENT_FILE)
         load_weights(policy, folder / MODEL_FILE, files[MODEL_FILE])
         policy.set_training_mode(False)
@@ -512,4 +544,5 @@ def with_budget(config: PolicyConfig, timesteps: int | None = None, n_envs: int 
     return replace(config, **changes)
 
 
-__all__ = ["SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction", "PolicyConfig", "with_budget"]
+__all__ = ["FED_BACK_OPTIONS", "SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction", "PolicyConfig",
+           "with_budget"]

@@ -73,7 +73,8 @@ KEYS = ("agent", "samples", "seed", "hyperparameters", "env_options", "budget", 
 BUDGET_KEYS = ("episodes", "validation_episodes", "timesteps", "epochs")
 SCHEDULER_KEYS = ("grace_period", "reduction_factor")
 #: Environment options that only weigh the reward (wheelrail_env/envs/tasks.py).
-REWARD_OPTIONS = ("overestimate_penalty", "underestimate_penalty", "slip_penalty", "termination_penalty")
+REWARD_OPTIONS = ("overestimate_penalty", "underestimate_penalty", "slip_penalty", "termination_penalty",
+                  "change_penalty")
 #: Keywords of a stable-baselines3 algorithm that the agent sets itself.
 FIXED_KEYWORDS = ("self", "policy", "env", "seed", "verbose", "device", "tensorboard_log", "_init_setup_model",
                   "replay_buffer_class", "replay_buffer_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs")

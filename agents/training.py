@@ -47,7 +47,7 @@ from .data import Episodes, record_episodes
 from .evaluation import estimation_metrics, run_estimator, run_traction, traction_metrics
 from .heldout import check_training_options
 from .imm import MOVING_CONDITIONS, IMMAgent, estimate_likelihood_scale
-from .policies import PolicyConfig, SB3Policy
+from .policies import FED_BACK_OPTIONS, PolicyConfig, PPOEstimator, SB3Policy
 from .seeds import check_run_seed, run_block, seeds_consumed
 from .threshold import ThresholdClassifier
 from .wsp import ReactiveWSP
@@ -167,7 +167,10 @@ def _train_policy(cls: type[SB3Policy], seed: int, out: Path, workers: int, time
 def _validate(agent: Agent, seed: int, options: dict[str, Any]) -> dict[str, Any]:
     """The agent's figures on validation episodes of the training conditions."""
     if agent.task == "adhesion":
-        options = {**agent.required_env_options, **options}
+        # a policy trained on its previous answer feeds its own back (agents/policies.py): it reads the
+        # observation every agent reads, so the validation episodes are recorded without that feature
+        options = {key: value for key, value in {**agent.required_env_options, **options}.items()
+                   if key not in FED_BACK_OPTIONS}
         config = make_config(**options)
         validation = _record(VALIDATION_EPISODES, seed, 1, "validation", options)
         return _estimation_figures(agent, validation, config.n_classes)
@@ -213,6 +216,9 @@ def train_agent(kind: str, out: str | Path, seed: int = 0, workers: int = 1, epi
     check_training_options(options)
     check_training_options(dict(validation_options or {}), "validation")
     make_config(**options)  # a bad option fails here, before any work
+    if options.get("observe_previous_estimate") and not issubclass(AGENTS[kind], PPOEstimator):
+        raise AgentError(f"observe_previous_estimate is for the RL estimators (ppo, dqn), which feed their own "
+                         f"previous answer back; {kind} would learn from a recording's idle answers")
     make_config(**{**options, **(validation_options or {})})
     episodes = TRAIN_EPISODES if episodes is None else episodes
     validation_episodes = VALIDATION_EPISODES if validation_episodes is None else validation_episodes

@@ -39,6 +39,17 @@ def test_the_classifier_example_parses_into_its_distributions():
     assert (space.budget, space.grace_period) == ({"episodes": 256, "validation_episodes": 64, "epochs": 12}, 2)
 
 
+def test_the_change_penalty_example_is_a_grid_no_trial_of_which_is_stopped():
+    from agents.search import sample_configs, validation_rounds
+
+    space = read_space(ROOT / "examples" / "search_ppo_change_penalty.yaml", "ppo")
+    configs = sample_configs(space)
+    assert [c["env_options"]["change_penalty"] for c in configs] == [1.0, 2.0, 4.0]
+    assert all(c["env_options"]["observe_previous_estimate"] and c["hyperparameters"]["gamma"] == 0.9
+               for c in configs)
+    assert space.grace_period > validation_rounds("ppo", space.budget, configs[0]["env_options"])
+
+
 def test_arguments_by_name_and_numbers_without_a_dot_read_as_the_positional_form():
     # PyYAML reads 1e-5 (no dot) as a string; the parser takes it as the number it means
     by_name = parse_space("hyperparameters: {learning_rate: {loguniform: {upper: 1e-3, lower: 1e-5}}}", "ppo")

@@ -198,3 +198,25 @@ def test_evaluate_refuses_agents_trained_on_different_models(runs, tmp_path):
                      "--episodes", "2", "--seconds", "1", "--out", str(tmp_path / "evaluation"))
     assert completed.returncode == 2
     assert "model=" in completed.stderr and "'paper'" in completed.stderr and "'realistic'" in completed.stderr
+
+
+def test_a_policy_trained_on_its_previous_answer_is_validated_on_the_common_observation(tmp_path):
+    """ppo with a change penalty trains through train_agent; its validation episodes are recorded without the
+    previous-answer features, which the saved policy feeds back itself."""
+    from agents import load_agent
+    from agents.training import train_agent
+
+    options = {"episode_seconds": 1.0, "observe_previous_estimate": True, "change_penalty": 0.5}
+    metrics = train_agent("ppo", tmp_path / "ppo", timesteps=64, validation_episodes=2, env_options=options)
+    agent = load_agent(tmp_path / "ppo")
+    assert agent.feedback == 4 and not any(name.startswith("previous_class") for name in agent.feature_names)
+    assert metrics["validation"]["decisions"] == 256 * 10  # VALIDATION_EPISODES of 10 decisions, answered
+
+
+def test_a_supervised_agent_refuses_the_previous_answer_option_before_any_work(tmp_path):
+    from agents.base import AgentError
+    from agents.training import train_agent
+
+    with pytest.raises(AgentError, match="observe_previous_estimate is for the RL estimators"):
+        train_agent("classifier", tmp_path / "cls", env_options={"observe_previous_estimate": True})
+    assert not (tmp_path / "cls").exists()

@@ -89,3 +89,59 @@ def test_stack_matches_stable_baselines_frame_stack(trained):
 def test_worker_processes_train_a_policy_too(tmp_path):
     policy, curve = PPOTraction.train(seed=0, config=_tiny(PPOTraction), workers=2)
     assert curve and policy.predict(_observations(policy), episode_start=True).shape == (3, 1)
+
+
+FEEDBACK = {"observe_previous_estimate": True, "change_penalty": 0.5, **SHORT}
+
+
+@pytest.fixture(scope="module")
+def fed_back():
+    config = replace(_tiny(PPOEstimator), env_options=FEEDBACK)
+    policy, _ = PPOEstimator.train(seed=0, config=config)
+    return policy
+
+
+def test_a_policy_trained_on_its_previous_answer_observes_what_every_agent_does(fed_back):
+    plain = PPOEstimator.train(seed=0, config=_tiny(PPOEstimator))[0]
+    assert fed_back.feature_names == plain.feature_names
+    assert fed_back.feedback == 4 and fed_back.obs_mean.shape == (fed_back.history * 12,)
+
+
+def test_the_fed_back_answer_is_the_environments_previous_class(fed_back):
+    """Closed loop in the environment (which supplies previous_class_*) and the policy feeding its own answers
+    back on the same observations without them decide alike, step for step."""
+    from agents.policies import SB3Policy
+    from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv
+
+    env = AdhesionEstimationVectorEnv(3, **FEEDBACK)
+    reference = PPOEstimator(env.feature_names, fed_back.policy, fed_back.history, fed_back.obs_mean,
+                             fed_back.obs_var, fed_back.clip, fed_back.epsilon)
+    assert isinstance(reference, SB3Policy) and reference.feedback == 0
+    observation, _ = env.reset(seed=11)
+    answers = set()
+    for step in range(env.config.max_steps):
+        expected = reference.predict(observation, episode_start=step == 0)
+        got = fed_back.predict(observation[:, :-4], episode_start=step == 0)
+        np.testing.assert_array_equal(got, expected)
+        answers.update(got.tolist())
+        observation, *_ = env.step(expected)
+    assert len(answers) > 1, "a policy that never changes its answer would not test the feedback"
+
+
+def test_a_fed_back_policy_round_trips_through_its_folder(fed_back, tmp_path):
+    fed_back.save(tmp_path)
+    loaded = load_agent(tmp_path)
+    assert loaded.feedback == 4
+    for step in range(4):
+        observation = _observations(fed_back, seed=step)
+        np.testing.assert_array_equal(fed_back.predict(observation, episode_start=step == 0),
+                                      loaded.predict(observation, episode_start=step == 0))
+
+
+@pytest.mark.parametrize("feedback", [-1, 2.0, True])
+def test_a_bad_feedback_is_refused(fed_back, feedback):
+    from agents import AgentError
+
+    with pytest.raises(AgentError, match="feedback"):
+        PPOEstimator(fed_back.feature_names, fed_back.policy, fed_back.history, fed_back.obs_mean,
+                     fed_back.obs_var, feedback=feedback)

@@ -203,3 +203,56 @@ def test_info_carries_the_imm_probabilities_only_when_asked():
 def test_the_env_with_the_imm_passes_the_checkers():
     env = gym.make("WheelRail/AdhesionEstimation-v0", imm=True, episode_seconds=1.0).unwrapped
     check_env(env, skip_render_check=True)
+
+
+PREVIOUS = {"observe_previous_estimate": True, "episode_seconds": 1.0}
+
+
+def test_the_observation_ends_with_the_previous_answer_one_hot():
+    env = gym.make("WheelRail/AdhesionEstimation-v0", **PREVIOUS)
+    observation, _ = env.reset(seed=3)
+    assert env.unwrapped.feature_names[-4:] == ("previous_class_0", "previous_class_1", "previous_class_2",
+                                                "previous_class_3")
+    np.testing.assert_array_equal(observation[-4:], 0.0)  # no answer yet
+    for action in (2, 2, 0, 3):
+        observation, *_ = env.step(action)
+        np.testing.assert_array_equal(observation[-4:], np.eye(4)[action])
+    observation, _ = env.reset(seed=4)
+    np.testing.assert_array_equal(observation[-4:], 0.0)  # a new episode forgets the last one's answer
+
+
+def test_the_previous_answer_leaves_the_rest_of_the_observation_unchanged():
+    plain = gym.make("WheelRail/AdhesionEstimation-v0", episode_seconds=1.0)
+    with_previous = gym.make("WheelRail/AdhesionEstimation-v0", **PREVIOUS)
+    actions = [1, 3, 3, 0, 2]
+    for (first, *_), (second, *_) in zip(rollout(plain, 5, actions), rollout(with_previous, 5, actions)):
+        np.testing.assert_array_equal(second[:-4], first)
+
+
+def test_a_change_penalty_is_charged_exactly_on_a_change_of_answer():
+    actions = [1, 1, 3, 3, 3, 0, 2, 2]
+    free = rollout(gym.make("WheelRail/AdhesionEstimation-v0", **PREVIOUS), 6, actions)
+    charged = rollout(gym.make("WheelRail/AdhesionEstimation-v0", change_penalty=0.75, **PREVIOUS), 6, actions)
+    changed = [False] + [a != b for a, b in zip(actions, actions[1:])]
+    for step, was_changed in enumerate(changed, start=1):
+        assert charged[step][1] == pytest.approx(free[step][1] - 0.75 * was_changed)
+
+
+def test_the_vector_env_forgets_the_previous_answer_when_a_row_restarts():
+    env = gym.make_vec("WheelRail/AdhesionEstimation-v0", num_envs=2, decision_interval=0.1, **PREVIOUS)
+    observation, _ = env.reset(seed=0)
+    steps = env.unwrapped.config.max_steps
+    for _ in range(steps):
+        observation, _, _, truncated, _ = env.step(np.array([2, 1]))
+    assert truncated.all()
+    np.testing.assert_array_equal(observation[:, -4:], np.eye(4)[[2, 1]])
+    observation, *_ = env.step(np.array([0, 0]))  # NEXT_STEP: the rows begin anew, answering nothing
+    np.testing.assert_array_equal(observation[:, -4:], 0.0)
+
+
+def test_the_env_with_a_change_penalty_passes_the_checkers():
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    check_env(gym.make("WheelRail/AdhesionEstimation-v0", change_penalty=0.5, **PREVIOUS).unwrapped,
+              skip_render_check=True)
+    sb3_check_env(gym.make("WheelRail/AdhesionEstimation-v0", change_penalty=0.5, **PREVIOUS).unwrapped)

@@ -93,6 +93,7 @@ def test_config_error_is_one_class_wherever_it_is_imported_from():
     ("episode_seconds", 0.05), ("warmup_seconds", -1.0), ("tracks", ()), ("min_speed", 15.0), ("min_speed", 1.0),
     ("slip_limit", 0.0), ("speed_reference_error", 0.1), ("slip_cut", 1.0), ("window", 1e-4),
     ("highpass_hz", 0.0), ("highpass_hz", 500.0), ("highpass_hz", "0.1"),
+    ("change_penalty", -0.5), ("change_penalty", "1"), ("observe_previous_estimate", "yes"),
 ])
 def test_invalid_option_is_refused_by_name(option, value):
     with pytest.raises(ConfigError, match=option):
@@ -189,3 +190,9 @@ def test_the_imms_moving_set_is_never_designed_on_a_held_out_curve():
 def test_invalid_imm_and_schedule_options_are_refused_by_name(option, value):
     with pytest.raises(ConfigError, match=option):
         make_config(**{option: value})
+
+
+def test_a_change_penalty_needs_the_previous_answer_in_the_observation():
+    with pytest.raises(ConfigError, match="needs observe_previous_estimate=True"):
+        make_config(change_penalty=0.5)
+    assert make_config(change_penalty=0.5, observe_previous_estimate=True).change_penalty == 0.5

@@ -9,7 +9,7 @@ import pytest
 from wheelrail_env.envs.config import make_config
 from wheelrail_env.envs.fleet import WheelsetFleet
 from wheelrail_env.envs.registration import ENVIRONMENTS
-from wheelrail_env.envs.tasks import TASKS, AdhesionTask, TractionTask, make_task, slip_event
+from wheelrail_env.envs.tasks import TASKS, AdhesionTask, TractionTask, change_cost, make_task, slip_event
 from wheelrail_env.errors import InputShapeError
 
 SHORT = {"episode_seconds": 1.0}
@@ -72,3 +72,10 @@ def test_action_parsing_is_the_same_for_one_environment_and_for_many():
     np.testing.assert_array_equal(adhesion.parse_actions(np.array([0, 3]), 2), [0, 3])
     with pytest.raises(InputShapeError):
         adhesion.parse_actions(4)
+
+
+def test_a_change_costs_the_penalty_and_a_first_answer_costs_nothing():
+    config = make_config(change_penalty=0.5, observe_previous_estimate=True)
+    previous = np.array([-1, 0, 1, 2, 3])
+    estimated = np.array([3, 0, 2, 2, 0])
+    np.testing.assert_array_equal(change_cost(estimated, previous, config), [0.0, 0.0, 0.5, 0.0, 0.5])

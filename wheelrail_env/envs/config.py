@@ -186,6 +186,15 @@ class EnvConfig:
     """Penalty per class of over-estimation (the unsafe direction)."""
     underestimate_penalty: float = 1.0
     """Penalty per class of under-estimation."""
+    observe_previous_estimate: bool = False
+    """AdhesionEstimation: whether the observation ends with the class answered at the previous decision, one-hot
+    (``previous_class_0`` ..; all zero before an episode's first answer), so that a policy can weigh a change of
+    answer (``change_penalty``). A deployed agent fills these features with its own last answer
+    (agents/policies.py)."""
+    change_penalty: float = 0.0
+    """AdhesionEstimation: reward subtracted when the answer differs from the previous decision's (a learned cost
+    on class changes, against the flicker of issue #17); needs ``observe_previous_estimate``, since a reward
+    that depends on a hidden previous answer is not a function of the observation."""
     slip_penalty: float = 1.0
     """TractionControl: penalty per peak creepage beyond the curve's peak creepage."""
     slip_limit: float = 0.2
@@ -481,7 +490,7 @@ def _check_scalars(c: EnvConfig) -> None:
     for name in positive:
         _require(_is_number(getattr(c, name)) and getattr(c, name) > 0.0, name, getattr(c, name), "must be > 0")
     non_negative = ("speed_reference_error", "overestimate_penalty", "underestimate_penalty", "slip_penalty",
-                    "termination_penalty")
+                    "termination_penalty", "change_penalty")
     for name in non_negative:
         _require(_is_number(getattr(c, name)) and getattr(c, name) >= 0.0, name, getattr(c, name), "must be >= 0")
     _require(c.speed_reference_error < 0.1, "speed_reference_error", c.speed_reference_error, "must be below 0.1")
@@ -500,6 +509,10 @@ def _check_scalars(c: EnvConfig) -> None:
                                                  0.005 <= c.design_adhesion_step <= 0.2),
              "design_adhesion_step", c.design_adhesion_step, "must be None or a step in [0.005, 0.2]")
     _require(isinstance(c.info_strings, (bool, np.bool_)), "info_strings", c.info_strings, "must be True or False")
+    _require(isinstance(c.observe_previous_estimate, (bool, np.bool_)), "observe_previous_estimate",
+             c.observe_previous_estimate, "must be True or False")
+    _require(c.change_penalty == 0.0 or c.observe_previous_estimate, "change_penalty", c.change_penalty,
+             "needs observe_previous_estimate=True: the policy must see the answer a change is judged against")
     _require(plausible_switch_rate(c.imm_switch_rate), "imm_switch_rate", c.imm_switch_rate,
              f"must be a rate in [{SWITCH_RATE_RANGE[0]:g}, {SWITCH_RATE_RANGE[1]:g}] 1/s")
     _require(plausible_likelihood_scale(c.imm_likelihood_scale), "imm_likelihood_scale", c.imm_likelihood_scale,

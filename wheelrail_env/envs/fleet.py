@@ -175,6 +175,7 @@ class StepSummary:
     track: np.ndarray                # (B,) object, the episode's track class (spectrum name)
     noise_factor: np.ndarray         # (B,) the episode's factor on the sensors' noise densities, -
     model_probabilities: np.ndarray  # (B, 4) the IMM's probability of each filter's model (config.imm), -
+    previous_estimate: np.ndarray    # (B,) int, the class answered at the previous decision (AdhesionTask); -1: none
 
     @classmethod
     def empty(cls, batch_size: int, n_filters: int, n_models: int | None = None) -> "StepSummary":
@@ -189,6 +190,8 @@ class StepSummary:
                 arrays[field.name] = np.full(batch_size, "", dtype=object)
             elif field.name in ("adhesion_class", "region", "steps"):
                 arrays[field.name] = np.zeros(batch_size, dtype=np.int64)
+            elif field.name == "previous_estimate":
+                arrays[field.name] = np.full(batch_size, -1, dtype=np.int64)
             else:
                 arrays[field.name] = np.zeros(batch_size)
         return cls(**arrays)
@@ -422,6 +425,7 @@ class WheelsetFleet:
             self._adopt(which, helper)
         self.last.time[which] = 0.0
         self.last.steps[which] = 0
+        self.last.previous_estimate[which] = -1  # the warm-up answers nothing
 
     def _load(self, b: int, scenario: Scenario, noise_rng: np.random.Generator) -> None:
         """Put wheelset b at the start of ``scenario``: rolling freely, centred on the track, empty windows."""

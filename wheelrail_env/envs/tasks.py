@@ -10,7 +10,8 @@ vector_env.py) hold only the episode bookkeeping around it, so a rule changed he
 task           action                       reward                               terminates
 =============  ===========================  ===================================  ==========================
 ``adhesion``   class index, or a peak       :func:`estimation_reward` or         never
-               adhesion in [-1, 1]          :func:`continuous_reward`
+               adhesion in [-1, 1]          :func:`continuous_reward`, minus
+                                            :func:`change_cost`
 ``traction``   multiplier of the demand     :func:`traction_reward`              a wheel slip or slide
                in [-1, 1]                                                        (:func:`slip_event`)
 =============  ===========================  ===================================  ==========================
@@ -64,6 +65,13 @@ def continuous_reward(estimate: np.ndarray, true_peak: np.ndarray, config: EnvCo
     error = np.asarray(estimate) - np.asarray(true_peak)
     weight = np.where(error > 0, config.overestimate_penalty, config.underestimate_penalty)
     return 1.0 - weight * np.abs(error) / ADHESION_SCALE
+
+
+def change_cost(estimated: np.ndarray, previous: np.ndarray, config: EnvConfig) -> np.ndarray:
+    """(B,) ``change_penalty`` where the class answered differs from the previous decision's answer (``previous``,
+    -1 before an episode's first answer, which costs nothing), else 0."""
+    changed = (np.asarray(previous) >= 0) & (np.asarray(estimated) != np.asarray(previous))
+    return config.change_penalty * changed
 
 
 def estimate_from_action(action: np.ndarray) -> np.ndarray:
@@ -215,8 +223,11 @@ class AdhesionTask(Task):
             estimated = adhesion_class(estimate, self.config.thresholds)
             rewards = continuous_reward(estimate, truth.peak_adhesion, self.config)
             extra["estimated_peak_adhesion"] = estimate
-        extra["estimated_class"] = np.asarray(estimated, dtype=np.int64)
+        estimated = np.asarray(estimated, dtype=np.int64)
+        rewards = rewards - change_cost(estimated, truth.previous_estimate, self.config)
+        extra["estimated_class"] = estimated
         fleet.advance()
+        fleet.last.previous_estimate[:] = estimated  # what the next observation's previous_class_* says
         return Transition(rewards, np.zeros(fleet.batch_size, dtype=bool), extra)
 
 
