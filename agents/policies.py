@@ -150,10 +150,10 @@ class SB3Policy(Agent):
         if int(history) < 1:
             raise AgentError(f"{self.kind}: the history must hold at least one observation, got {history!r}")
         self.history = int(history)
-        if isinstance(feedback, bool) or not isinstance(feedback, int) or feedback < 0 \
-                or (feedback and self.task != "adhesion"):
-            raise AgentError(f"{self.kind}: feedback must be 0 or, for an adhesion policy, the number of classes, "
-                             f"got {feedback!r}")
+        classes = getattr(self.policy.action_space, "n", None) if self.task == "adhesion" else None
+        if isinstance(feedback, bool) or not isinstance(feedback, int) or feedback not in (0, classes):
+            raise AgentError(f"{self.kind}: feedback must be 0 or, for an adhesion policy, its number of classes "
+                             f"({classes}), got {feedback!r}")
         self.feedback = feedback
         """Classes of the one-hot previous answer the policy appends to each observation itself (0: none); a
         policy trained with ``observe_previous_estimate`` (the environment's previous_class_* features) feeds

@@ -420,7 +420,7 @@ def prepare_search(kind: str, space: SearchSpace, out: str | Path, seeds: list[i
     from .heldout import check_training_options
     from .policies import SB3Policy
     from .seeds import check_run_seed
-    from .training import RUN_FILES
+    from .training import RUN_FILES, check_fed_back_options
 
     out = Path(out).resolve()
     for seed in seeds:
@@ -441,6 +441,7 @@ def prepare_search(kind: str, space: SearchSpace, out: str | Path, seeds: list[i
         try:
             check_training_options(options, where)
             make_config(**options)
+            check_fed_back_options(kind, options)
             if kind == TorchClassifier.kind:
                 replace(ClassifierConfig(), **config["hyperparameters"])
         except (WheelrailError, TypeError, ValueError) as error:

@@ -191,13 +191,15 @@ def run_sweep(kinds: list[str] | tuple[str, ...], seeds: list[int], out: str | P
     from . import AGENTS
     from .heldout import check_training_options
     from .seeds import check_run_seed
-    from .training import RUN_FILES
+    from .training import RUN_FILES, check_fed_back_options
 
     unknown = [kind for kind in kinds if kind not in AGENTS]
     if unknown:
         raise SweepError(f"unknown agent kind(s) {unknown}; choose from {', '.join(AGENTS)}")
     make_config(**(train.get("env_options") or {}))  # a bad option fails here, before Ray starts
     check_training_options(dict(train.get("env_options") or {}), "a sweep")  # as do held-out options
+    for kind in kinds:  # and the previous answer asked of an agent that cannot feed it back
+        check_fed_back_options(kind, dict(train.get("env_options") or {}))
     for seed in seeds:  # and seeds outside agents/seeds.py's range
         check_run_seed(seed)
     result = SweepResult()

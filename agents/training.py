@@ -190,6 +190,19 @@ def build_baseline(kind: str, options: dict[str, Any] | None = None) -> Agent:
     return AGENTS[kind](names)
 
 
+def check_fed_back_options(kind: str, options: dict[str, Any]) -> None:
+    """AgentError unless ``options`` ask for the previous answer in the observation only of an RL estimator
+    naming a class (ppo, dqn), which feeds its own answer back when deployed (agents/policies.py): a supervised
+    agent would learn from a recording's idle answers, and a continuous estimate has no class to feed back."""
+    if not options.get("observe_previous_estimate"):
+        return
+    if not issubclass(AGENTS[kind], PPOEstimator):
+        raise AgentError(f"observe_previous_estimate is for the RL estimators (ppo, dqn), which feed their own "
+                         f"previous answer back; {kind} would learn from a recording's idle answers")
+    if options.get("action_type", "discrete") != "discrete":
+        raise AgentError("observe_previous_estimate needs action_type='discrete': the policy feeds back a class")
+
+
 def train_agent(kind: str, out: str | Path, seed: int = 0, workers: int = 1, episodes: int | None = None,
                 validation_episodes: int | None = None, timesteps: int | None = None, epochs: int | None = None,
                 env_options: dict[str, Any] | None = None, hyperparameters: dict[str, Any] | None = None,
@@ -216,9 +229,7 @@ def train_agent(kind: str, out: str | Path, seed: int = 0, workers: int = 1, epi
     check_training_options(options)
     check_training_options(dict(validation_options or {}), "validation")
     make_config(**options)  # a bad option fails here, before any work
-    if options.get("observe_previous_estimate") and not issubclass(AGENTS[kind], PPOEstimator):
-        raise AgentError(f"observe_previous_estimate is for the RL estimators (ppo, dqn), which feed their own "
-                         f"previous answer back; {kind} would learn from a recording's idle answers")
+    check_fed_back_options(kind, options)
     make_config(**{**options, **(validation_options or {})})
     episodes = TRAIN_EPISODES if episodes is None else episodes
     validation_episodes = VALIDATION_EPISODES if validation_episodes is None else validation_episodes

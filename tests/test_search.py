@@ -211,3 +211,9 @@ def test_the_best_configuration_is_printed_and_is_the_best_finished_trial(search
     best = max(finished, key=lambda t: t["reports"][-1]["validation_accuracy"])
     assert record["best"]["trial"] == best["trial"] and record["best"]["seeds"] == [0]
     assert f"best: trial-{best['trial']} {json.dumps(best['config'])} seeds [0]" in search["completed"].stdout
+
+
+def test_a_search_asking_a_supervised_agent_for_its_previous_answer_fails_before_ray_starts(tmp_path):
+    space = parse_space("env_options: {observe_previous_estimate: true}", "classifier")
+    with pytest.raises(SearchSpaceError, match="observe_previous_estimate is for the RL estimators"):
+        prepare_search("classifier", space, tmp_path, [0], {})

@@ -130,3 +130,12 @@ def test_a_seed_folder_holding_foreign_files_fails_before_any_trial(tmp_path):
     completed = _sweep(tmp_path, 0)
     assert completed.returncode == 2 and "notes.txt" in completed.stderr
     assert not (tmp_path / ".tune").exists()  # Tune never started
+
+
+def test_a_sweep_asking_a_supervised_agent_for_its_previous_answer_fails_before_ray_starts(tmp_path):
+    from agents.base import AgentError
+    from agents.sweep import run_sweep
+
+    with pytest.raises(AgentError, match="observe_previous_estimate is for the RL estimators"):
+        run_sweep(["threshold"], [0], tmp_path / "sweep", train={"env_options": {"observe_previous_estimate": True}})
+    assert not (tmp_path / "sweep").exists()

@@ -220,3 +220,12 @@ def test_a_supervised_agent_refuses_the_previous_answer_option_before_any_work(t
     with pytest.raises(AgentError, match="observe_previous_estimate is for the RL estimators"):
         train_agent("classifier", tmp_path / "cls", env_options={"observe_previous_estimate": True})
     assert not (tmp_path / "cls").exists()
+
+
+def test_a_continuous_estimate_refuses_the_previous_answer_option(tmp_path):
+    from agents.base import AgentError
+    from agents.training import train_agent
+
+    with pytest.raises(AgentError, match="action_type='discrete'"):
+        train_agent("ppo", tmp_path / "ppo", env_options={"observe_previous_estimate": True,
+                                                           "action_type": "continuous"})

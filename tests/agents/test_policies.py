@@ -107,25 +107,31 @@ def test_a_policy_trained_on_its_previous_answer_observes_what_every_agent_does(
     assert fed_back.feedback == 4 and fed_back.obs_mean.shape == (fed_back.history * 12,)
 
 
-def test_the_fed_back_answer_is_the_environments_previous_class(fed_back):
-    """Closed loop in the environment (which supplies previous_class_*) and the policy feeding its own answers
-    back on the same observations without them decide alike, step for step."""
-    from agents.policies import SB3Policy
+def test_the_fed_back_answer_is_what_stable_baselines_wrappers_give_in_training(fed_back):
+    """Closed loop in training's own stack, VecNormalize(VecFrameStack(NativeVecEnv)) with the policy's frozen
+    statistics, where the environment supplies previous_class_*, across episode restarts; the policy fed its
+    own answers back on the same observations without those features decides alike, step for step."""
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    from wheelrail_env.envs.sb3_vec_env import NativeVecEnv
     from wheelrail_env.envs.vector_env import AdhesionEstimationVectorEnv
 
-    env = AdhesionEstimationVectorEnv(3, **FEEDBACK)
-    reference = PPOEstimator(env.feature_names, fed_back.policy, fed_back.history, fed_back.obs_mean,
-                             fed_back.obs_var, fed_back.clip, fed_back.epsilon)
-    assert isinstance(reference, SB3Policy) and reference.feedback == 0
-    observation, _ = env.reset(seed=11)
-    answers = set()
-    for step in range(env.config.max_steps):
-        expected = reference.predict(observation, episode_start=step == 0)
-        got = fed_back.predict(observation[:, :-4], episode_start=step == 0)
-        np.testing.assert_array_equal(got, expected)
-        answers.update(got.tolist())
-        observation, *_ = env.step(expected)
-    assert len(answers) > 1, "a policy that never changes its answer would not test the feedback"
+    native = AdhesionEstimationVectorEnv(3, **FEEDBACK)
+    env = VecNormalize(VecFrameStack(NativeVecEnv(native, seed=11), fed_back.history), norm_obs=True,
+                       norm_reward=False, training=False)
+    env.obs_rms.mean, env.obs_rms.var = fed_back.obs_mean.astype(np.float64), fed_back.obs_var.astype(np.float64)
+    env.clip_obs, env.epsilon = fed_back.clip, fed_back.epsilon
+    normalised = env.reset()
+    starts = np.ones(3, dtype=bool)
+    answers, restarts = set(), 0
+    for _ in range(3 * native.config.max_steps):  # three episodes of each row
+        expected, _ = fed_back.policy.predict(normalised, deterministic=True)
+        observed = env.get_original_obs()[:, -len(native.feature_names):-4]  # the common observation
+        np.testing.assert_array_equal(fed_back.predict(observed, episode_start=starts), expected)
+        answers.update(expected.tolist())
+        normalised, _, starts, _ = env.step(expected)
+        restarts += int(starts.sum())
+    assert len(answers) > 1 and restarts >= 6, "the loop must change answers and restart episodes"
 
 
 def test_a_fed_back_policy_round_trips_through_its_folder(fed_back, tmp_path):
@@ -138,10 +144,24 @@ def test_a_fed_back_policy_round_trips_through_its_folder(fed_back, tmp_path):
                                       loaded.predict(observation, episode_start=step == 0))
 
 
-@pytest.mark.parametrize("feedback", [-1, 2.0, True])
+@pytest.mark.parametrize("feedback", [-1, 2.0, True, 3, 5])
 def test_a_bad_feedback_is_refused(fed_back, feedback):
     from agents import AgentError
 
     with pytest.raises(AgentError, match="feedback"):
         PPOEstimator(fed_back.feature_names, fed_back.policy, fed_back.history, fed_back.obs_mean,
                      fed_back.obs_var, feedback=feedback)
+
+
+@pytest.mark.parametrize("feedback", ["4", 3, None, [4]])
+def test_a_saved_feedback_other_than_the_policys_classes_is_refused_on_loading(fed_back, tmp_path, feedback):
+    import json
+
+    from agents import AgentError
+
+    fed_back.save(tmp_path)
+    record = json.loads((tmp_path / "agent.json").read_text())
+    record["settings"]["feedback"] = feedback
+    (tmp_path / "agent.json").write_text(json.dumps(record))
+    with pytest.raises(AgentError):
+        load_agent(tmp_path)

@@ -79,3 +79,12 @@ def test_a_change_costs_the_penalty_and_a_first_answer_costs_nothing():
     previous = np.array([-1, 0, 1, 2, 3])
     estimated = np.array([3, 0, 2, 2, 0])
     np.testing.assert_array_equal(change_cost(estimated, previous, config), [0.0, 0.0, 0.5, 0.0, 0.5])
+
+
+@pytest.mark.parametrize("option", [{"observe_previous_estimate": True},
+                                    {"observe_previous_estimate": True, "change_penalty": 1.0}])
+def test_the_traction_task_refuses_the_adhesion_tasks_previous_answer(option):
+    from wheelrail_env.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="AdhesionEstimation options"):
+        gym.make("WheelRail/TractionControl-v0", **option)

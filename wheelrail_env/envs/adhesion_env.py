@@ -36,7 +36,8 @@ class AdhesionEstimationEnv(WheelsetEnv):
 
     ## Observation Space
 
-    ``Box(float32)`` of 8 features (4 with ``observation="residuals"``), clipped into its bounds:
+    ``Box(float32)`` of 8 features (4 with ``observation="residuals"``; 4 more, ``previous_class_0..3``, the
+    previous answer one-hot, with ``observe_previous_estimate=True``), clipped into its bounds:
 
     | index | feature                 | bounds          | meaning                                         |
     |-------|-------------------------|-----------------|-------------------------------------------------|
@@ -51,7 +52,8 @@ class AdhesionEstimationEnv(WheelsetEnv):
     Each answer is scored against the truth of the observation it answers: +1 for the right class; otherwise
     minus ``overestimate_penalty`` (2) per class when the estimate has more grip than the rail (the unsafe
     direction) and minus ``underestimate_penalty`` (1) per class when it has less. Continuous actions earn
-    ``1 - w |estimate - peak| / 0.05`` with the same weights w (tasks.py).
+    ``1 - w |estimate - peak| / 0.05`` with the same weights w (tasks.py). ``change_penalty`` (0 by default,
+    needs ``observe_previous_estimate``) is subtracted when the answered class differs from the previous one.
 
     ## Starting State
 

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import InputShapeError
+from ..errors import ConfigError, InputShapeError
 from .config import ADHESION_CLASS_NAMES, EnvConfig, adhesion_class
 from .fleet import StepSummary, WheelsetFleet
 from .observation import build_observations, observation_names, observation_space
@@ -236,6 +236,12 @@ class TractionTask(Task):
 
     name = "traction"
     drive = True
+
+    def __init__(self, config: EnvConfig) -> None:
+        if config.observe_previous_estimate or config.change_penalty:
+            raise ConfigError("observe_previous_estimate and change_penalty are AdhesionEstimation options; "
+                              "TractionControl observes its last command already")
+        super().__init__(config)
 
     def _action_space(self) -> spaces.Space:
         return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
