@@ -232,14 +232,9 @@ def task_config(config, agents: dict[str, Agent]):
     """``config`` with the options every agent of a task requires of its episodes: the wheelset model it was
     trained on, and the IMM agent's ``imm=True`` (which adds outputs, never changes the episodes);
     conflicting requirements are an error."""
-    required: dict[str, Any] = {}
-    for name, agent in agents.items():
-        for option, value in agent.required_env_options.items():
-            if option in required and required[option] != value:
-                raise WheelrailError(f"agent {name!r} needs {option}={value!r} but another agent needs "
-                                     f"{required[option]!r}; evaluate them in separate runs")
-            required[option] = value
-    return make_config(config, **required)
+    from agents.evaluation import required_options
+
+    return make_config(config, **required_options(agents))
 
 
 def evaluate_estimation(agents: dict[str, Agent], config, episodes: int, seed: int, workers: int, out: Path

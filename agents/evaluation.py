@@ -65,6 +65,21 @@ BOUNDARY_BINS = (("within_5pct", 0.05), ("5_to_10pct", 0.10), ("beyond_10pct", f
 CALIBRATION_BINS = 10
 
 
+def required_options(agents: Mapping[str, Agent]) -> dict[str, Any]:
+    """The environment options the episodes of every agent in ``agents`` (name -> agent) must have, merged
+    (each agent's :attr:`Agent.required_env_options`: the wheelset model it learned on, the IMM's ``imm=True``):
+    one recording then serves them all. AgentError naming both where two agents need different values."""
+    options: dict[str, Any] = {}
+    needed_by: dict[str, str] = {}
+    for name, agent in agents.items():
+        for option, value in agent.required_env_options.items():
+            if option in options and options[option] != value:
+                raise AgentError(f"agent {name!r} needs {option}={value!r} but agent {needed_by[option]!r} needs "
+                                 f"{options[option]!r}; evaluate them in separate runs")
+            options[option], needed_by[option] = value, name
+    return options
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Adhesion estimation
 # ---------------------------------------------------------------------------------------------------------

@@ -32,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents import Agent, load_agent  # noqa: E402
 from agents.cautious import MAX_UNSAFE_RATE, RiskRule, choose_risk, worst_region_unsafe  # noqa: E402
 from agents.data import Episodes, record_episodes  # noqa: E402
-from agents.evaluation import run_estimation  # noqa: E402
+from agents.evaluation import required_options, run_estimation  # noqa: E402
 from agents.observability import region_figures  # noqa: E402
 from agents.seeds import EVALUATION_SEED, run_block  # noqa: E402
 from agents.shipped import shipped_agents  # noqa: E402
@@ -57,18 +57,6 @@ def stating_agents(models: Path | None, runs: list[Path]) -> dict[str, Agent]:
     candidates.update({f"{run.parent.name}/{run.name}": load_agent(run) for run in runs})
     return {name: agent for name, agent in candidates.items()
             if agent.task == "adhesion" and callable(getattr(agent, "class_probabilities", None))}
-
-
-def env_options(agents: dict[str, Agent]) -> dict[str, Any]:
-    """The environment options every agent needs, merged; an error where two agents need different values."""
-    options: dict[str, Any] = {}
-    for name, agent in agents.items():
-        for key, value in agent.required_env_options.items():
-            if key in options and options[key] != value:
-                raise SystemExit(f"error: {name} needs {key}={value!r}, another agent {options[key]!r}: "
-                                 "score them in separate runs")
-            options[key] = value
-    return options
 
 
 def heldout_episodes(which: str, episodes: int, seconds: float, options: dict[str, Any]) -> Episodes:
@@ -112,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     agents = stating_agents(None if args.no_models else args.models, args.runs)
     if not agents:
         parser.error("no estimation agent that states class probabilities in --models or --runs")
-    options = env_options(agents)
+    options = required_options(agents)
     validation = record_episodes(episodes=args.validation_episodes, envs=min(256, args.validation_episodes),
                                  seed=VALIDATION_SEED, split="train", episode_seconds=args.seconds, **options)
     heldout = {which: heldout_episodes(which, args.episodes, args.seconds, options) for which in args.sets}

@@ -28,7 +28,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.data import record_episodes  # noqa: E402
-from agents.evaluation import run_estimator  # noqa: E402
+from agents.evaluation import required_options, run_estimator  # noqa: E402
 from agents.observability import (  # noqa: E402
     FEATURES,
     SLOPE_AND_ADHESION,
@@ -42,7 +42,7 @@ from wheelrail_env.envs.config import REGIONS, make_config  # noqa: E402
 from wheelrail_env.physics.curve_file import load_curves  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from stability import HELDOUT_SEED, VALIDATION_SEED, env_options, estimation_agents, table  # noqa: E402
+from stability import HELDOUT_SEED, VALIDATION_SEED, estimation_agents, table  # noqa: E402
 
 #: Seed of the training episodes the bound is fitted on: train.py's seed 0 (seed * 100,003).
 TRAIN_SEED = run_block("training", 0, 1).start  # run seed 0's training block (agents/seeds.py)
@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     single_thread()
     started = time.perf_counter()
     agents = estimation_agents(args.models)
-    options = env_options(agents)
+    options = required_options(agents)
     train = record_episodes(episodes=args.train_episodes, envs=min(256, args.train_episodes), seed=TRAIN_SEED,
                             split="train", episode_seconds=args.seconds)
     validation = record_episodes(episodes=args.validation_episodes, envs=min(256, args.validation_episodes),

@@ -29,11 +29,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents import Agent, load_agent  # noqa: E402
+from agents import Agent  # noqa: E402
 from agents.data import Episodes, record_episodes  # noqa: E402
-from agents.evaluation import run_estimator, steady_decisions  # noqa: E402
+from agents.evaluation import required_options, run_estimator, steady_decisions  # noqa: E402
 from agents.observability import region_figures  # noqa: E402
 from agents.seeds import EVALUATION_SEED, run_block  # noqa: E402
+from agents.shipped import shipped_agents  # noqa: E402
 from agents.stability import (  # noqa: E402
     MAX_LATENCY_MEDIAN_S,
     PosteriorRule,
@@ -55,19 +56,7 @@ SAY_SO_UNSAFE_WEIGHT = 10.0
 
 def estimation_agents(models: Path) -> dict[str, Agent]:
     """Every saved estimation agent in ``models`` by folder name."""
-    agents = {}
-    for folder in sorted(p for p in models.iterdir() if (p / "agent.json").exists() and not p.name.startswith(".")):
-        agent = load_agent(folder)
-        if agent.task == "adhesion":
-            agents[folder.name] = agent
-    return agents
-
-
-def env_options(agents: dict[str, Agent]) -> dict[str, Any]:
-    options: dict[str, Any] = {}
-    for agent in agents.values():
-        options.update(agent.required_env_options)
-    return options
+    return {name: agent for name, agent in shipped_agents(models).items() if agent.task == "adhesion"}
 
 
 def steady_run_lengths(estimates: np.ndarray, episodes: Episodes) -> np.ndarray:
@@ -133,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     single_thread()
     started = time.perf_counter()
     agents = estimation_agents(args.models)
-    options = env_options(agents)
+    options = required_options(agents)
     validation = record_episodes(episodes=args.validation_episodes, envs=min(256, args.validation_episodes),
                                  seed=VALIDATION_SEED, split="train", episode_seconds=args.seconds, **options)
     heldout_options: dict[str, Any] = {"split": "heldout", "episode_seconds": args.seconds, **options}

@@ -139,3 +139,17 @@ def test_run_estimation_has_no_probabilities_for_an_agent_that_states_none(train
     from agents.evaluation import run_estimation
 
     assert run_estimation(ThresholdClassifier.calibrate(train_episodes), train_episodes).probabilities is None
+
+
+def test_the_agents_required_options_merge_and_a_conflict_names_both():
+    from types import SimpleNamespace
+
+    from agents.base import AgentError
+    from agents.evaluation import required_options
+
+    imm = SimpleNamespace(required_env_options={"model": "realistic", "imm": True})
+    classifier = SimpleNamespace(required_env_options={"model": "realistic"})
+    assert required_options({"imm": imm, "classifier": classifier}) == {"model": "realistic", "imm": True}
+    paper = SimpleNamespace(required_env_options={"model": "paper"})
+    with pytest.raises(AgentError, match="'paper'.*'imm' needs 'realistic'"):
+        required_options({"imm": imm, "old": paper})
