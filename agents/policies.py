@@ -492,6 +492,21 @@ def _feature_names(env_id: str, options: dict[str, Any]) -> tuple[str, ...]:
     return _native(env_id, 1, options).feature_names
 
 
+def change_cost(penalty: float) -> dict[str, Any]:
+    """Environment options of a learned cost on class changes (issue #17's flicker): the previous answer in the
+    observation (fed back by the deployed policy, :attr:`SB3Policy.feedback`) and ``penalty`` off the reward
+    on each change of answer."""
+    return {"observe_previous_estimate": True, "change_penalty": float(penalty)}
+
+
+#: The estimators' change penalties, chosen on training-condition validation (5 seeds of each of 1, 2 and 4): the
+#: largest whose accuracy stays within 0.03 of the same algorithm's without a change cost. PPO 1: 0.668 against
+#: 0.690, changes on a steady rail 7.1 a minute against 31.8. DQN 2: 0.736 against 0.725, 3.7 a minute against
+#: 37.8 (docs/agents.md, "A learned cost on changes"). ``--option change_penalty=0 --option
+#: observe_previous_estimate=false`` trains without it.
+CHANGE_PENALTIES: dict[str, float] = {"ppo": 1.0, "dqn": 2.0}
+
+
 class PPOEstimator(SB3Policy):
     """PPO naming the adhesion class."""
 
@@ -500,7 +515,7 @@ class PPOEstimator(SB3Policy):
     algorithm = "ppo"
     env_id = "WheelRail/AdhesionEstimation-v0"
     # an estimate does not change what comes next, so a short horizon (gamma 0.5) only lowers the variance
-    defaults = PolicyConfig(timesteps=300_000, hyperparameters={
+    defaults = PolicyConfig(timesteps=300_000, env_options=change_cost(CHANGE_PENALTIES["ppo"]), hyperparameters={
         "n_steps": 128, "batch_size": 512, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.5, "gae_lambda": 0.9,
         "ent_coef": 0.01, "policy_kwargs": {"net_arch": [128, 128]}})
 
@@ -513,7 +528,7 @@ class DQNEstimator(PPOEstimator):
 
     kind = "dqn"
     algorithm = "dqn"
-    defaults = PolicyConfig(timesteps=150_000, hyperparameters={
+    defaults = PolicyConfig(timesteps=150_000, env_options=change_cost(CHANGE_PENALTIES["dqn"]), hyperparameters={
         "learning_rate": 5e-4, "buffer_size": 100_000, "learning_starts": 5_000, "batch_size": 256,
         "train_freq": 4, "gradient_steps": 1, "target_update_interval": 2_000, "gamma": 0.5,
         "exploration_fraction": 0.2, "exploration_final_eps": 0.02, "policy_kwargs": {"net_arch": [128, 128]}})
@@ -544,5 +559,5 @@ def with_budget(config: PolicyConfig, timesteps: int | None = None, n_envs: int 
     return replace(config, **changes)
 
 
-__all__ = ["FED_BACK_OPTIONS", "SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction", "PolicyConfig",
-           "with_budget"]
+__all__ = ["CHANGE_PENALTIES", "FED_BACK_OPTIONS", "SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction",
+           "PolicyConfig", "change_cost", "with_budget"]

@@ -5,7 +5,7 @@
 #       -conf hyperparams/ppo.yml
 #
 # n_timesteps is the budget of the project's agents: 300k decisions for the adhesion ids (models/ppo reached a
-# validation accuracy of 0.844 with it), 1M for traction and braking (models/ppo-wsp: 0.879 of the deliverable
+# validation accuracy of 0.844 with it on the paper model), 1M for traction and braking (models/ppo-wsp: 0.879 of the deliverable
 # force, no slip event). RL Zoo steps single environments (DummyVecEnv of n_envs), not the native vector form:
 # measured on this project's 2-core Xeon, one torch thread, PPO updates included, it trains at about 900
 # decisions per CPU-second on AdhesionEstimation and 1,400 on TractionControl, so the budgets take about
@@ -15,7 +15,8 @@
 # The policy sees the last 4 observations (frame_stack, the project's history of 0.4 s), standardised with
 # running statistics (normalize: observations only). Episodes are the default config's 30 s (300 decisions);
 # --env-kwargs episode_seconds:10.0 (any EnvConfig field) changes that; it replaces the env_kwargs below, so
-# repeat slip_penalty:0.25 for traction and braking.
+# repeat slip_penalty:0.25 for traction and braking, and observe_previous_estimate:True change_penalty:1.0 for
+# AdhesionEstimation (its learned cost on class changes).
 
 WheelRail/AdhesionEstimation-v0: &adhesion
   n_envs: 16
@@ -31,11 +32,17 @@ WheelRail/AdhesionEstimation-v0: &adhesion
   gae_lambda: 0.9
   ent_coef: 0.01
   policy_kwargs: "dict(net_arch=[128, 128])"
+  # the project's learned cost on class changes (agents.policies.CHANGE_PENALTIES["ppo"]): the previous answer in the
+  # observation and a penalty of 1 on each change (docs/agents.md, "A learned cost on changes")
+  env_kwargs:
+    observe_previous_estimate: true
+    change_penalty: 1.0
 
 # The continuous variant (estimate the peak adhesion): the same network, a narrow initial exploration and no
 # entropy bonus. Not trained by the project: a starting point.
 WheelRail/AdhesionRegression-v0:
   <<: *adhesion
+  env_kwargs: {}  # the change cost is the class estimators'
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.5)"
 

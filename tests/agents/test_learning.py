@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNorm
 
 from agents.classifier import ClassifierConfig, TorchClassifier
 from agents.data import Episodes
-from agents.policies import DQNEstimator, PPOEstimator, PPOTraction, _feature_names
+from agents.policies import FED_BACK_OPTIONS, DQNEstimator, PPOEstimator, PPOTraction, _feature_names
 from agents.training import single_thread
 
 pytestmark = pytest.mark.filterwarnings("ignore:Evaluation environment is not wrapped with a ``Monitor``")
@@ -158,14 +158,16 @@ BUDGETS = {
 def _identity_score(cls, monkeypatch, learning_rate_scale: float) -> float:
     """The mean reward of ``cls`` trained on its identity task (the learning rate scaled), playing 256 fresh
     decisions through its own predict."""
-    n_features = len(_feature_names(cls.env_id, cls.defaults.env_options))
+    # the identity tasks test that the algorithm learns; the fed-back previous answer has its own tests
+    options = {k: v for k, v in cls.defaults.env_options.items() if k not in FED_BACK_OPTIONS}
+    n_features = len(_feature_names(cls.env_id, options))
     monkeypatch.setattr(cls, "make_env", classmethod(lambda _, *a, **k: _identity_env(cls, n_features)(*a, **k)))
     hyper, timesteps = BUDGETS[cls.kind]
     hyper = {**cls.defaults.hyperparameters, **hyper}
     hyper["learning_rate"] *= learning_rate_scale
     timesteps = timesteps if learning_rate_scale > 0 else 1_024  # random weights: nothing to wait for
     config = replace(cls.defaults, timesteps=timesteps, n_envs=4, eval_every=timesteps, eval_episodes=2,
-                     hyperparameters=hyper)
+                     hyperparameters=hyper, env_options=options)
     torch.manual_seed(0)
     policy, _ = cls.train(seed=0, config=config)
     env = (ClassIdentity if cls.task == "adhesion" else TargetIdentity)(n_features)

@@ -93,17 +93,21 @@ def _malicious_archive(path: Path, marker: Path) -> None:
         archive.writestr("_stable_baselines3_version", "2.9.2")
 
 
-class _Stacked(gym.Env):
-    """Spaces of the shipped adhesion policies (32 stacked features, 4 classes), enough to build an SB3 model."""
+#: Inputs of the shipped adhesion policies: 4 stacked observations of 8 features and the fed-back answer's 4.
+STACKED = 4 * (8 + 4)
 
-    observation_space = gym.spaces.Box(-100.0, 100.0, (32,), np.float32)
+
+class _Stacked(gym.Env):
+    """Spaces of the shipped adhesion policies (STACKED inputs, 4 classes), enough to build an SB3 model."""
+
+    observation_space = gym.spaces.Box(-100.0, 100.0, (STACKED,), np.float32)
     action_space = gym.spaces.Discrete(4)
 
     def reset(self, *, seed=None, options=None):
-        return np.zeros(32, np.float32), {}
+        return np.zeros(STACKED, np.float32), {}
 
     def step(self, action):
-        return np.zeros(32, np.float32), 0.0, True, False, {}
+        return np.zeros(STACKED, np.float32), 0.0, True, False, {}
 
 
 # -- the attack of the issue ---------------------------------------------------------------------------------

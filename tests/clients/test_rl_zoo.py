@@ -37,7 +37,8 @@ def test_rl_zoo_trains_ppo_with_the_shipped_hyperparameters(tmp_path):
     model = PPO.load(run / "WheelRail-AdhesionEstimation-v0.zip", device="cpu")
     # -n 256 is less than one rollout: PPO collects one (16 environments x 128 steps) and updates once
     assert (model.gamma, model.n_steps, model.n_envs, model.num_timesteps) == (0.5, 128, 16, 2048)
-    assert model.observation_space.shape == (4 * 8,)  # frame_stack: the last 4 observations
-    action, _ = model.predict(np.zeros((1, 32), dtype=np.float32), deterministic=True)
+    # frame_stack: the last 4 observations of 8 features and the previous answer's 4 (the file's change cost)
+    assert model.observation_space.shape == (4 * 12,)
+    action, _ = model.predict(np.zeros((1, 48), dtype=np.float32), deterministic=True)
     assert action.shape == (1,) and 0 <= int(action[0]) < 4
     assert (run / "WheelRail-AdhesionEstimation-v0" / "vecnormalize.pkl").exists()  # normalize: observations
