@@ -256,7 +256,7 @@ class SB3Policy(Agent):
         actions, _ = self.policy.predict(self._normalise(self._stack), deterministic=True)
         actions = self._format(np.asarray(actions))
         if self.feedback:
-            self._previous = actions.astype(np.int64).reshape(-1).copy()
+            self._previous = actions.astype(np.int64).reshape(-1)  # astype copies
         return actions[0] if single else actions
 
     def _format(self, actions: np.ndarray) -> np.ndarray:
@@ -492,7 +492,7 @@ def _feature_names(env_id: str, options: dict[str, Any]) -> tuple[str, ...]:
     return _native(env_id, 1, options).feature_names
 
 
-def change_cost(penalty: float) -> dict[str, Any]:
+def change_cost_options(penalty: float) -> dict[str, Any]:
     """Environment options of a learned cost on class changes (issue #17's flicker): the previous answer in the
     observation (fed back by the deployed policy, :attr:`SB3Policy.feedback`) and ``penalty`` off the reward
     on each change of answer."""
@@ -515,7 +515,8 @@ class PPOEstimator(SB3Policy):
     algorithm = "ppo"
     env_id = "WheelRail/AdhesionEstimation-v0"
     # an estimate does not change what comes next, so a short horizon (gamma 0.5) only lowers the variance
-    defaults = PolicyConfig(timesteps=300_000, env_options=change_cost(CHANGE_PENALTIES["ppo"]), hyperparameters={
+    defaults = PolicyConfig(timesteps=300_000, env_options=change_cost_options(CHANGE_PENALTIES["ppo"]),
+                            hyperparameters={
         "n_steps": 128, "batch_size": 512, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.5, "gae_lambda": 0.9,
         "ent_coef": 0.01, "policy_kwargs": {"net_arch": [128, 128]}})
 
@@ -528,7 +529,8 @@ class DQNEstimator(PPOEstimator):
 
     kind = "dqn"
     algorithm = "dqn"
-    defaults = PolicyConfig(timesteps=150_000, env_options=change_cost(CHANGE_PENALTIES["dqn"]), hyperparameters={
+    defaults = PolicyConfig(timesteps=150_000, env_options=change_cost_options(CHANGE_PENALTIES["dqn"]),
+                            hyperparameters={
         "learning_rate": 5e-4, "buffer_size": 100_000, "learning_starts": 5_000, "batch_size": 256,
         "train_freq": 4, "gradient_steps": 1, "target_update_interval": 2_000, "gamma": 0.5,
         "exploration_fraction": 0.2, "exploration_final_eps": 0.02, "policy_kwargs": {"net_arch": [128, 128]}})
@@ -560,4 +562,4 @@ def with_budget(config: PolicyConfig, timesteps: int | None = None, n_envs: int 
 
 
 __all__ = ["CHANGE_PENALTIES", "FED_BACK_OPTIONS", "SB3Policy", "PPOEstimator", "DQNEstimator", "PPOTraction",
-           "PolicyConfig", "change_cost", "with_budget"]
+           "PolicyConfig", "change_cost_options", "with_budget"]

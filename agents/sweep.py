@@ -196,10 +196,11 @@ def run_sweep(kinds: list[str] | tuple[str, ...], seeds: list[int], out: str | P
     unknown = [kind for kind in kinds if kind not in AGENTS]
     if unknown:
         raise SweepError(f"unknown agent kind(s) {unknown}; choose from {', '.join(AGENTS)}")
-    make_config(**(train.get("env_options") or {}))  # a bad option fails here, before Ray starts
-    check_training_options(dict(train.get("env_options") or {}), "a sweep")  # as do held-out options
+    options = dict(train.get("env_options") or {})
+    make_config(**options)  # a bad option fails here, before Ray starts
+    check_training_options(options, "a sweep")  # as do held-out options
     for kind in kinds:  # and the previous answer asked of an agent that cannot feed it back
-        check_fed_back_options(kind, dict(train.get("env_options") or {}))
+        check_fed_back_options(kind, options)
     for seed in seeds:  # and seeds outside agents/seeds.py's range
         check_run_seed(seed)
     result = SweepResult()

@@ -47,9 +47,9 @@ def test_a_training_run_may_replace_every_shipped_agent_folder():
 def test_the_shipped_estimation_policies_carry_their_default_change_cost(kind):
     """models/ppo and models/dqn are what `train.py --agent KIND` trains today: the learned cost on class changes
     (agents.policies.CHANGE_PENALTIES), with their own previous answer fed back."""
-    from agents.policies import CHANGE_PENALTIES, change_cost
+    from agents.policies import CHANGE_PENALTIES, change_cost_options
 
     models = Path(__file__).resolve().parents[2] / "models"
     agent = load_agent(models / kind)
-    assert agent.env_options == change_cost(CHANGE_PENALTIES[kind]) == type(agent).defaults.env_options
+    assert agent.env_options == change_cost_options(CHANGE_PENALTIES[kind]) == type(agent).defaults.env_options
     assert agent.feedback == agent.policy.action_space.n == 4
