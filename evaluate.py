@@ -9,7 +9,8 @@ With no arguments it loads every agent shipped in models/ (small models that `py
   for the IMM agent how its stated uncertainty holds (Brier score of P(peak < 0.10), band coverage);
 * traction control: drives --episodes held-out TractionControl episodes with every traction agent, the same
   seeds for all: adhesion utilisation (also as a share of the peak oracle's, the best achievable), time beyond
-  the peak creepage, slip events, distance and energy;
+  the peak creepage, slip events, distance and energy; each learned protection also under the slip guard of
+  agents/guard.py (the conventional cut on a runaway creepage kept below it), as NAME+guard (--no-guard: not);
 * braking (when a braking agent is evaluated, e.g. ppo-wsp-braking, or with --braking): the same on held-out
   BrakingControl episodes with the braking agents and the baselines, plus the stopping test of EN 15595's form
   on every held-out curve whose peak is at most 0.05 (agents/braking.py): --stopping-episodes braking runs
@@ -44,6 +45,7 @@ import csv
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -122,6 +124,9 @@ def _parser() -> argparse.ArgumentParser:
                              "benchmarks/cautious.py's): each estimation agent with a rule in a file is also scored "
                              "held by it, as NAME+stable (dwell, posterior) or NAME+cautious (risk)")
     parser.add_argument("--no-baselines", action="store_true", help="leave out the four WSP baselines")
+    parser.add_argument("--no-guard", action="store_true",
+                        help="leave out the learned protections under the slip guard (agents/guard.py), scored by "
+                             "default beside each as NAME+guard")
     parser.add_argument("--braking", action="store_true",
                         help="run the braking section even without a braking agent (the baselines braking)")
     parser.add_argument("--stopping-episodes", type=int, default=STOPPING_EPISODES,
@@ -438,6 +443,10 @@ def main(argv: list[str] | None = None) -> int:
             for rules_file in args.stability:
                 agents = with_rules(agents, read_rules(rules_file))
         config = make_config(**options)  # both tasks run the same held-out rails
+        if not args.no_guard:
+            from agents.guard import SLIP_GUARD, with_guard
+
+            agents = with_guard(agents, replace(SLIP_GUARD, decision_interval=config.decision_interval))
         by_task = {task: {n: a for n, a in agents.items() if a.task == task} for task in ("adhesion", "traction")}
         # learned protections run in the mode they were trained in; the rules (mode None) run in both
         braking_agents = {n: a for n, a in by_task["traction"].items() if agent_mode(a) != "traction"}

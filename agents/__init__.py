@@ -22,7 +22,9 @@ kind                 task        what it is
 
 ``stable`` (agents/stability.py) wraps any estimation agent with a rule that holds its class on a steady rail,
 or (agents/cautious.py's risk rule) answers the highest class whose stated probability of over-stating the grip
-is within a risk; it is not in :data:`AGENTS` (nothing to train), but :func:`load_agent` loads its saved folders.
+is within a risk; ``guarded`` (agents/guard.py) puts any traction agent under a slip guard, the conventional
+protection's cut on a runaway creepage. Neither is in :data:`AGENTS` (nothing to train), but :func:`load_agent`
+loads their saved folders.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from pathlib import Path
 from .base import AGENT_FILE, Agent, AgentError, read_record
 from .braking import PPOBraking
 from .classifier import ClassifierConfig, TorchClassifier
+from .guard import GuardedProtection
 from .imm import IMMAgent
 from .policies import DQNEstimator, PPOEstimator, PPOTraction, SB3Policy
 from .stability import StableEstimator
@@ -67,12 +70,14 @@ def _agent_class(folder: str | Path) -> type[Agent]:
     kind = read_record(folder)["kind"]
     if kind == StableEstimator.kind:  # a wrapper, not a kind train.py trains (agents/stability.py)
         return StableEstimator
+    if kind == GuardedProtection.kind:  # a wrapper too (agents/guard.py)
+        return GuardedProtection
     if kind not in AGENTS:
         raise AgentError(f"{Path(folder) / AGENT_FILE} holds an agent of unknown kind {kind!r}; known kinds: "
                          f"{', '.join(AGENTS)}")
     return AGENTS[kind]
 
 
-__all__ = ["AGENTS", "Agent", "AgentError", "ClassifierConfig", "DQNEstimator", "FullTorque", "IMMAgent", "OracleWSP",
-           "PPOBraking", "PPOEstimator", "PPOTraction", "PeakOracleWSP", "ReactiveWSP", "SB3Policy",
-           "StableEstimator", "ThresholdClassifier", "TorchClassifier", "load_agent", "trust_folder"]
+__all__ = ["AGENTS", "Agent", "AgentError", "ClassifierConfig", "DQNEstimator", "FullTorque", "GuardedProtection",
+           "IMMAgent", "OracleWSP", "PPOBraking", "PPOEstimator", "PPOTraction", "PeakOracleWSP", "ReactiveWSP",
+           "SB3Policy", "StableEstimator", "ThresholdClassifier", "TorchClassifier", "load_agent", "trust_folder"]

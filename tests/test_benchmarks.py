@@ -204,3 +204,27 @@ def test_observability_reports_the_bounds_beside_every_agent(tmp_path, capsys):
         assert set(results[name]["gap_to_bound"]) == set(bounds)
         assert set(results[name]["heldout"]["accuracy_by_region"]) == {"linear", "saturation", "slip"}
     assert "| classifier |" in capsys.readouterr().out
+
+
+def test_slip_guard_scores_every_threshold_on_validation_and_writes_its_choice(tmp_path, capsys):
+    import shutil
+
+    slip_guard = load_script("slip_guard")
+    sweep = tmp_path / "sweep"
+    shutil.copytree(ROOT / "models" / "ppo-wsp", sweep / "ppo-wsp" / "seed-1")  # a one-seed sweep folder
+    out = tmp_path / "guard"
+    assert slip_guard.main(["--runs", str(sweep), "--episodes", "2", "--thresholds", "0.05", "--out", str(out)]) == 0
+    report = json.loads((out / "slip_guard.json").read_text())
+    assert [(r["seed"], r["threshold"]) for r in report["rows"]] == [(1, None), (1, 0.05)]
+    assert report["chosen_threshold"] in (None, 0.05)
+    assert "| protection |" in capsys.readouterr().out
+
+
+def test_slip_guard_chooses_the_fewest_events_then_the_highest_utilisation():
+    choose = load_script("slip_guard").choose
+    def row(threshold, events, utilisation):
+        return {"threshold": threshold, "events": events, "utilisation": utilisation}
+
+    rows = [row(None, 3, 0.9), row(0.03, 0, 0.8), row(0.05, 0, 0.85), row(0.05, 0, 0.85), row(0.03, 0, 0.8),
+            row(None, 0, 0.9)]
+    assert choose(rows) == 0.05  # none slips 3 times in all; of the two without events, 0.05 delivers more

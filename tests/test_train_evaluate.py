@@ -67,7 +67,8 @@ def test_evaluate_runs_end_to_end_on_given_runs(runs, tmp_path):
     assert completed.returncode == 0, completed.stderr[-2000:]
     results = json.loads((out / "results.json").read_text())
     assert set(results["estimation"]) == {"threshold", "classifier"}
-    assert set(results["traction"]) == {"ppo-wsp", "full-torque", "reactive-wsp", "oracle-wsp", "peak-oracle-wsp"}
+    assert set(results["traction"]) == {"ppo-wsp", "ppo-wsp+guard", "full-torque", "reactive-wsp", "oracle-wsp",
+                                        "peak-oracle-wsp"}  # the learned protection also under the slip guard
     assert results["braking"] == {}  # no braking agent, no --braking: no braking section
     for name in ("confusion.png", "timeline.png", "traction.png", "estimation.csv", "traction.csv"):
         assert (out / name).exists(), name
@@ -104,12 +105,12 @@ def test_evaluate_runs_the_braking_section_for_a_braking_agent(tmp_path):
     assert completed.returncode == 0, completed.stderr[-2000:]
     out = tmp_path / "evaluation"
     completed = _run("evaluate.py", "--runs", str(run), "--episodes", "2", "--seconds", "1", "--stopping-episodes",
-                     "1", "--stopping-speed", "6", "--out", str(out))
+                     "1", "--stopping-speed", "6", "--no-guard", "--out", str(out))
     assert completed.returncode == 0, completed.stderr[-2000:]
     results = json.loads((out / "results.json").read_text())
     assert "ppo-wsp-braking" not in results["traction"]  # a braking agent drives only the braking section
     assert set(results["braking"]) == {"ppo-wsp-braking", "full-torque", "reactive-wsp", "oracle-wsp",
-                                       "peak-oracle-wsp"}
+                                       "peak-oracle-wsp"}  # --no-guard: no ppo-wsp-braking+guard
     peak = results["braking"]["peak-oracle-wsp"]
     assert peak["utilisation_vs_peak_oracle"] == 1.0 and peak["stopping"]["curves"]["C_H"]["stopped_share"] == 1.0
     assert results["braking"]["full-torque"]["stopped_share"] == 0.0  # it slides on C_H

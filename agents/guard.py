@@ -1,0 +1,176 @@
+"""A slip guard: the conventional protection kept as the outer envelope of any traction agent.
+
+A learned wheel-slip protection optimises the adhesion it delivers; nothing in its training stops one of its
+seeds from learning to ride close enough to the peak that, on a rail it has not met, the wheel runs away
+(issue #17: two of five ppo-wsp seeds slipped in 20 and 27 of 256 held-out traction episodes, the
+conventional protection in 6). Railway practice keeps a fixed last line of defence below any adhesion
+optimiser: the slip detector of EN 15595's wheel-slide protection acts on the measured creepage whatever the
+controller above it asks for.
+
+:class:`GuardedProtection` wraps any traction agent (a learned policy, a baseline) with a :class:`SlipGuard`:
+every decision it applies the lower of the inner agent's command and the guard's limit, where the limit is
+:class:`agents.wsp.ReactiveWSP`'s cut-and-reapply rule on the measured axle creepage (both wheels' mean, the
+observation's ``creepage_*_percent`` against the speed reference): above ``threshold`` the limit is multiplied
+by ``cut``; otherwise it recovers by ``recovery`` per second up to 1. Below the threshold the guard never
+acts, so it costs nothing where the inner agent keeps the wheel near its peak creepage; the threshold is the
+creepage beyond which no rail of the training distribution has its peak's working point.
+
+It reads magnitudes only, so it guards braking (BrakingControl) as traction. Saved as a folder whose
+agent.json (kind ``"guarded"``) holds the guard, with the wrapped agent saved whole in its ``inner``
+sub-folder, loaded with every check of :func:`agents.load_agent`; nothing but JSON and the inner agent's
+checked files is read. The guard's setting is chosen on training-condition validation episodes
+(benchmarks/slip_guard.py), never on a held-out curve.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .base import AGENT_FILE, Agent, AgentError, as_batch
+from .wsp import ReactiveWSP
+
+#: Sub-folder of a saved GuardedProtection that holds the wrapped agent.
+INNER_FOLDER = "inner"
+#: Thresholds benchmarks/slip_guard.py chooses among, measured axle creepage, -: from the conventional
+#: protection's 3 % (EnvConfig.slip_threshold) up past the training distribution's largest peak creepage (8 %).
+GUARD_THRESHOLDS = (0.03, 0.04, 0.05, 0.06, 0.08, 0.12)
+
+
+@dataclass(frozen=True)
+class SlipGuard:
+    """The guard's cut-and-reapply limit on the measured axle creepage (ReactiveWSP's rule, agents/wsp.py)."""
+
+    threshold: float
+    """Measured axle creepage above which the limit is cut, - (0.1 = 10 %)."""
+    cut: float = 0.5
+    """Factor on the limit at each decision above the threshold, -."""
+    recovery: float = 0.5
+    """Rise of the limit per second below the threshold, 1/s."""
+    decision_interval: float = 0.1
+    """Time between decisions, s (the environment's EnvConfig.decision_interval)."""
+
+    def __post_init__(self) -> None:
+        for name in ("threshold", "cut", "recovery", "decision_interval"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise AgentError(f"a slip guard's {name} must be a finite number, got {value!r}")
+        if not (self.threshold > 0 and 0 <= self.cut < 1 and self.recovery > 0 and self.decision_interval > 0):
+            raise AgentError("a slip guard needs threshold > 0, 0 <= cut < 1, recovery > 0 and decision_interval > "
+                             f"0; got {asdict(self)}")
+
+    def to_json(self) -> dict[str, float]:
+        return {key: float(value) for key, value in asdict(self).items()}
+
+    @classmethod
+    def from_json(cls, spec: Any) -> "SlipGuard":
+        """The guard a :meth:`to_json` dict describes; AgentError on anything else."""
+        fields = ("threshold", "cut", "recovery", "decision_interval")
+        if not isinstance(spec, dict) or set(spec) != set(fields):
+            raise AgentError(f"a slip guard is a JSON object with exactly the keys {', '.join(fields)}; got {spec!r}")
+        return cls(**spec)
+
+
+#: The guard evaluate.py puts below every learned protection (NAME+guard), chosen by
+#: ``benchmarks/slip_guard.py`` on each training seed's own validation block (never a held-out curve):
+#: fewest slip events summed over the seeds, ties to the highest mean utilisation. ppo-wsp, five seeds,
+#: 256 episodes each (events summed / mean utilisation): none 53 / 0.8383, 3 % 0 / 0.8369,
+#: 4 % 0 / 0.8375, 5 % 0 / 0.8375, 6 % 1 / 0.8376, 8 % 5 / 0.8375, 12 % 34 / 0.8380.
+SLIP_GUARD = SlipGuard(0.04)
+
+
+class GuardedProtection(Agent):
+    """Any traction agent under a slip guard (see the module docstring)."""
+
+    kind = "guarded"
+    task = "traction"
+    needs_training = False
+
+    def __init__(self, agent: Agent, guard: SlipGuard) -> None:
+        if agent.task != "traction":
+            raise AgentError(f"a slip guard limits a traction command; {agent.kind!r} answers {agent.task!r}")
+        if not isinstance(guard, SlipGuard):
+            raise AgentError(f"a guarded protection needs a SlipGuard, got {type(guard).__name__}")
+        super().__init__(agent.feature_names)
+        self.agent = agent
+        self.guard = guard
+        self.env_model = agent.env_model
+        options = getattr(agent, "env_options", None)
+        if isinstance(options, dict):  # a learned protection's mode and reward (the rules have none)
+            self.env_options = dict(options)
+        self._limit = ReactiveWSP(agent.feature_names, guard.threshold, guard.cut, guard.recovery,
+                                  guard.decision_interval)
+
+    @property
+    def required_env_options(self) -> dict[str, Any]:
+        return self.agent.required_env_options
+
+    def predict(self, observation: Any, *, episode_start: Any = None,
+                info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        values, single = as_batch(observation, self.n_features)
+        inner = np.asarray(self.agent.predict(values, episode_start=episode_start, info=info), np.float32)
+        limit = self._limit.predict(values, episode_start=episode_start, info=info)
+        # actions are 2 m - 1 for a multiplier m of the demand, so the lower action is the lower command
+        actions = np.minimum(np.clip(inner.reshape(len(values), 1), -1.0, 1.0), limit).astype(np.float32)
+        return actions[0] if single else actions
+
+    def describe(self) -> str:
+        g = self.guard
+        return (f"{self.agent.describe()}; under a slip guard (cut x{g.cut:g} above {g.threshold:.1%} measured "
+                f"axle creepage, recovery {g.recovery:g}/s)")
+
+    def settings(self) -> dict[str, Any]:
+        return {"guard": self.guard.to_json(), "inner": INNER_FOLDER}
+
+    def save(self, folder: str | Path) -> Path:
+        """Save the wrapped agent into ``folder/inner`` and the guard into ``folder/agent.json``."""
+        folder = Path(folder)
+        self.agent.save(folder / INNER_FOLDER)
+        return super().save(folder)
+
+    @classmethod
+    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
+                     files: Mapping[str, bytes]) -> "Agent":
+        from . import load_agent
+
+        if set(settings) != {"guard", "inner"} or settings["inner"] != INNER_FOLDER:
+            raise AgentError(f"{folder / AGENT_FILE}: a guarded agent's settings are its guard and "
+                             f"\"inner\": {INNER_FOLDER!r}")
+        inner = load_agent(folder / INNER_FOLDER)
+        if inner.kind == cls.kind:
+            raise AgentError(f"{folder / INNER_FOLDER}: a guarded agent does not wrap another guarded agent")
+        agent = cls(inner, SlipGuard.from_json(settings["guard"]))
+        agent.check_features(feature_names)
+        return agent
+
+
+def guarded(agent: Agent, guard: SlipGuard | None) -> Agent:
+    """``agent`` under ``guard``, or ``agent`` itself when ``guard`` is None."""
+    return agent if guard is None else GuardedProtection(agent, guard)
+
+
+def guarded_name(name: str) -> str:
+    """Display name of a guarded agent: "NAME+guard", or "KIND+guard/seed-N" for a sweep's "KIND/seed-N" (so that
+    evaluate.py's over-seeds summary groups the guarded seeds)."""
+    if "/seed-" in name:
+        kind, seed = name.split("/seed-", 1)
+        return f"{kind}+guard/seed-{seed}"
+    return f"{name}+guard"
+
+
+def with_guard(agents: Mapping[str, Agent], guard: SlipGuard) -> dict[str, Agent]:
+    """``agents`` with, after each learned protection (a trained traction agent), that protection under
+    ``guard`` (:func:`guarded_name`); the rules are left as they are."""
+    out: dict[str, Agent] = {}
+    for name, agent in agents.items():
+        out[name] = agent
+        if agent.task == "traction" and agent.needs_training:
+            held = guarded_name(name)
+            if held in agents or held in out:
+                raise AgentError(f"{held!r} is already an agent's name")
+            out[held] = GuardedProtection(agent, guard)
+    return out
