@@ -38,6 +38,8 @@ TASKS = ("adhesion", "traction")
 AGENT_FILE = "agent.json"
 #: agent.json's field of model-file hashes: {file name: sha256 hex digest}.
 FILES_FIELD = "files"
+#: Sub-folder of a saved :class:`Wrapper` that holds the wrapped agent.
+INNER_FOLDER = "inner"
 
 
 class AgentError(WheelrailError, ValueError):
@@ -202,6 +204,37 @@ class Agent(ABC):
             raise AgentError(f"agent {self.kind!r} was built for features {list(self.feature_names)}, but the "
                              f"environment observes {list(feature_names)}; make the environment with the same "
                              "observation option")
+
+
+class Wrapper(Agent):
+    """An agent around another (agents/stability.py's rule that holds an estimate, agents/guard.py's guard that
+    limits a command), saved as a folder whose agent.json settings hold exactly the wrapper's own
+    :attr:`setting` and ``"inner"``, with the wrapped agent saved whole in the ``inner`` sub-folder."""
+
+    setting: ClassVar[str]
+    """The settings key of what the wrapper adds ("rule", "guard")."""
+    agent: "Agent"
+
+    def save(self, folder: str | Path) -> Path:
+        """Save the wrapped agent into ``folder/inner``, then the wrapper into ``folder/agent.json``."""
+        folder = Path(folder)
+        self.agent.save(folder / INNER_FOLDER)
+        return super().save(folder)
+
+    @classmethod
+    def _load_inner(cls, folder: Path, settings: dict[str, Any]) -> "Agent":
+        """The wrapped agent of a saved wrapper, loaded with every check of :func:`agents.load_agent`; AgentError
+        when the settings are not exactly the wrapper's setting and ``"inner"``, or the inner agent is a wrapper
+        of the same kind."""
+        from . import load_agent  # the package's loader dispatches on kind, so it sits above this module
+
+        if set(settings) != {cls.setting, "inner"} or settings["inner"] != INNER_FOLDER:
+            raise AgentError(f"{folder / AGENT_FILE}: a {cls.kind} agent's settings are its {cls.setting} and "
+                             f"\"inner\": {INNER_FOLDER!r}")
+        inner = load_agent(folder / INNER_FOLDER)
+        if inner.kind == cls.kind:
+            raise AgentError(f"{folder / INNER_FOLDER}: a {cls.kind} agent does not wrap another {cls.kind} agent")
+        return inner
 
 
 def read_record(folder: str | Path) -> dict[str, Any]:

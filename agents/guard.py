@@ -31,11 +31,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .base import AGENT_FILE, Agent, AgentError, as_batch
+from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch
 from .wsp import ReactiveWSP
 
-#: Sub-folder of a saved GuardedProtection that holds the wrapped agent.
-INNER_FOLDER = "inner"
 #: Thresholds benchmarks/slip_guard.py chooses among, measured axle creepage, -: from the conventional
 #: protection's 3 % (EnvConfig.slip_threshold) up past the training distribution's largest peak creepage (8 %).
 GUARD_THRESHOLDS = (0.03, 0.04, 0.05, 0.06, 0.08, 0.12)
@@ -83,11 +81,12 @@ class SlipGuard:
 SLIP_GUARD = SlipGuard(0.04)
 
 
-class GuardedProtection(Agent):
+class GuardedProtection(Wrapper):
     """Any traction agent under a slip guard (see the module docstring)."""
 
     kind = "guarded"
     task = "traction"
+    setting = "guard"
     needs_training = False
 
     def __init__(self, agent: Agent, guard: SlipGuard) -> None:
@@ -126,23 +125,10 @@ class GuardedProtection(Agent):
     def settings(self) -> dict[str, Any]:
         return {"guard": self.guard.to_json(), "inner": INNER_FOLDER}
 
-    def save(self, folder: str | Path) -> Path:
-        """Save the wrapped agent into ``folder/inner`` and the guard into ``folder/agent.json``."""
-        folder = Path(folder)
-        self.agent.save(folder / INNER_FOLDER)
-        return super().save(folder)
-
     @classmethod
     def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
                      files: Mapping[str, bytes]) -> "Agent":
-        from . import load_agent
-
-        if set(settings) != {"guard", "inner"} or settings["inner"] != INNER_FOLDER:
-            raise AgentError(f"{folder / AGENT_FILE}: a guarded agent's settings are its guard and "
-                             f"\"inner\": {INNER_FOLDER!r}")
-        inner = load_agent(folder / INNER_FOLDER)
-        if inner.kind == cls.kind:
-            raise AgentError(f"{folder / INNER_FOLDER}: a guarded agent does not wrap another guarded agent")
+        inner = cls._load_inner(folder, settings)
         agent = cls(inner, SlipGuard.from_json(settings["guard"]))
         agent.check_features(feature_names)
         return agent

@@ -45,13 +45,11 @@ from typing import Any, ClassVar, Mapping, Sequence, Union
 
 import numpy as np
 
-from .base import AGENT_FILE, Agent, AgentError, as_batch, episode_mask
+from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch, episode_mask
 from .cautious import RiskRule, highest_class_within
 from .data import Episodes
 from .evaluation import class_changes_per_minute_steady, detection_latencies
 
-#: Sub-folder of a saved StableEstimator that holds the wrapped agent.
-INNER_FOLDER = "inner"
 #: Observed feature whose magnitude bands the posterior rule's likelihood: the adhesion in use over 0.5.
 BAND_FEATURE = "torque_ratio"
 #: Pseudo-count added to every cell of a calibrated confusion matrix (Laplace smoothing), decisions.
@@ -282,11 +280,12 @@ def apply_rule(rule: Rule, estimates: np.ndarray, episodes: Episodes,
 # ---------------------------------------------------------------------------------------------------------
 # The wrapper
 # ---------------------------------------------------------------------------------------------------------
-class StableEstimator(Agent):
+class StableEstimator(Wrapper):
     """Any estimation agent with a stability rule over its answers (see the module docstring)."""
 
     kind = "stable"
     task = "adhesion"
+    setting = "rule"
 
     def __init__(self, agent: Agent, rule: Rule) -> None:
         if agent.task != "adhesion":
@@ -345,23 +344,10 @@ class StableEstimator(Agent):
     def settings(self) -> dict[str, Any]:
         return {"rule": self.rule.to_json(), "inner": INNER_FOLDER}
 
-    def save(self, folder: str | Path) -> Path:
-        """Save the wrapped agent into ``folder/inner`` and the rule into ``folder/agent.json``."""
-        folder = Path(folder)
-        self.agent.save(folder / INNER_FOLDER)
-        return super().save(folder)
-
     @classmethod
     def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
                      files: Mapping[str, bytes]) -> "Agent":
-        from . import load_agent
-
-        if set(settings) != {"rule", "inner"} or settings["inner"] != INNER_FOLDER:
-            raise AgentError(f"{folder / AGENT_FILE}: a stable agent's settings are its rule and "
-                             f"\"inner\": {INNER_FOLDER!r}")
-        inner = load_agent(folder / INNER_FOLDER)
-        if inner.kind == cls.kind:
-            raise AgentError(f"{folder / INNER_FOLDER}: a stable agent does not wrap another stable agent")
+        inner = cls._load_inner(folder, settings)
         agent = cls(inner, rule_from_json(settings["rule"]))
         agent.check_features(feature_names)
         return agent
