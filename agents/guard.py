@@ -12,8 +12,8 @@ every decision it applies the lower of the inner agent's command and the guard's
 :class:`agents.wsp.ReactiveWSP`'s cut-and-reapply rule on the measured axle creepage (both wheels' mean, the
 observation's ``creepage_*_percent`` against the speed reference): above ``threshold`` the limit is multiplied
 by ``cut``; otherwise it recovers by ``recovery`` per second up to 1. Below the threshold the guard never
-acts, so it costs nothing where the inner agent keeps the wheel near its peak creepage; the threshold is the
-creepage beyond which no rail of the training distribution has its peak's working point.
+cuts, so it costs little where the inner agent keeps the wheel below the threshold; :data:`SLIP_GUARD`'s
+threshold is chosen on validation episodes (below).
 
 It reads magnitudes only, so it guards braking (BrakingControl) as traction. Saved as a folder whose
 agent.json (kind ``"guarded"``) holds the guard, with the wrapped agent saved whole in its ``inner``
@@ -74,11 +74,12 @@ class SlipGuard:
 
 
 #: The guard evaluate.py puts below every learned protection (NAME+guard), chosen by
-#: ``benchmarks/slip_guard.py`` on each training seed's own validation block (never a held-out curve):
-#: fewest slip events summed over the seeds, ties to the highest mean utilisation. ppo-wsp, five seeds,
-#: 256 episodes each (events summed / mean utilisation): none 53 / 0.8383, 3 % 0 / 0.8369,
-#: 4 % 0 / 0.8375, 5 % 0 / 0.8375, 6 % 1 / 0.8376, 8 % 5 / 0.8375, 12 % 34 / 0.8380.
-SLIP_GUARD = SlipGuard(0.04)
+#: ``benchmarks/slip_guard.py --runs runs/sweep-wsp runs/sweep-brake`` on each training seed's own validation
+#: block (training conditions, 256 episodes; never a held-out curve): one guard for traction and braking, the
+#: fewest slip and slide events summed over the ten seeds, ties to the highest mean utilisation. Events summed
+#: (traction + braking) / mean utilisation: none 53 + 9 / 0.8351, 3 % 0 + 8 / 0.8336, 4 % 0 + 9 / 0.8345,
+#: 5 % 0 + 9 / 0.8346, 6 % 1 + 9 / 0.8347, 8 % 5 + 9 / 0.8347, 12 % 34 + 9 / 0.8350 (2-core AMD EPYC).
+SLIP_GUARD = SlipGuard(0.03)
 
 
 class GuardedProtection(Wrapper):
