@@ -172,7 +172,8 @@ def load_agents(runs: list[Path] | None, models: Path, baselines: bool) -> dict[
             if kind not in agents:
                 agents[kind] = build_baseline(kind)
     order = list(AGENTS)  # the registry's order: the paper's rule first, the baselines last
-    return dict(sorted(agents.items(), key=lambda item: order.index(item[1].kind)))
+    return dict(sorted(agents.items(), key=lambda item: order.index(item[1].kind) if item[1].kind in order
+                       else len(order)))  # a wrapper (guarded, stable) after the registry's kinds
 
 
 def load_sweep(sweep: Path, baselines: bool) -> dict[str, Agent]:

@@ -231,10 +231,9 @@ class Wrapper(Agent):
         if set(settings) != {cls.setting, "inner"} or settings["inner"] != INNER_FOLDER:
             raise AgentError(f"{folder / AGENT_FILE}: a {cls.kind} agent's settings are its {cls.setting} and "
                              f"\"inner\": {INNER_FOLDER!r}")
-        inner = load_agent(folder / INNER_FOLDER)
-        if inner.kind == cls.kind:
+        if read_record(folder / INNER_FOLDER)["kind"] == cls.kind:  # refused before it is loaded: no deep chain
             raise AgentError(f"{folder / INNER_FOLDER}: a {cls.kind} agent does not wrap another {cls.kind} agent")
-        return inner
+        return load_agent(folder / INNER_FOLDER)
 
 
 def read_record(folder: str | Path) -> dict[str, Any]:

@@ -4,16 +4,18 @@ A learned wheel-slip protection optimises the adhesion it delivers; nothing in i
 seeds from learning to ride close enough to the peak that, on a rail it has not met, the wheel runs away
 (issue #17: two of five ppo-wsp seeds slipped in 20 and 27 of 256 held-out traction episodes, the
 conventional protection in 6). Railway practice keeps a fixed last line of defence below any adhesion
-optimiser: the slip detector of EN 15595's wheel-slide protection acts on the measured creepage whatever the
-controller above it asks for.
+optimiser: a drive's slip detector (and, braking, the wheel-slide protection of EN 15595) acts on the measured
+wheel speed whatever the controller above it asks for.
 
 :class:`GuardedProtection` wraps any traction agent (a learned policy, a baseline) with a :class:`SlipGuard`:
-every decision it applies the lower of the inner agent's command and the guard's limit, where the limit is
-:class:`agents.wsp.ReactiveWSP`'s cut-and-reapply rule on the measured axle creepage (both wheels' mean, the
-observation's ``creepage_*_percent`` against the speed reference): above ``threshold`` the limit is multiplied
-by ``cut``; otherwise it recovers by ``recovery`` per second up to 1. Below the threshold the guard never
-cuts, so it costs little where the inner agent keeps the wheel below the threshold; :data:`SLIP_GUARD`'s
-threshold is chosen on validation episodes (below).
+every decision it applies the lower of the inner agent's command and the guard's limit (:func:`guard_limit`),
+a cut-and-reapply rule on the measured wheel creepage, the larger of the two wheels' (the observation's
+``creepage_*_percent`` against the speed reference; a slip event is either wheel past the slip limit). Above
+``threshold`` the limit becomes ``cut`` times the command applied at the previous decision (not times the
+limit: under an inner agent asking for less than the limit, a cut of the limit alone would not reduce what
+the wheel gets); below it the limit recovers by ``recovery`` per second up to 1. Below the threshold the
+guard never cuts, so it costs little where the inner agent keeps the wheel below the threshold;
+:data:`SLIP_GUARD`'s threshold is chosen on validation episodes (below).
 
 It reads magnitudes only, so it guards braking (BrakingControl) as traction. Saved as a folder whose
 agent.json (kind ``"guarded"``) holds the guard, with the wrapped agent saved whole in its ``inner``
@@ -31,22 +33,22 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch
-from .wsp import ReactiveWSP
+from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch, episode_mask
 
-#: Thresholds benchmarks/slip_guard.py chooses among, measured axle creepage, -: from the conventional
+#: Thresholds benchmarks/slip_guard.py chooses among, measured wheel creepage, -: from the conventional
 #: protection's 3 % (EnvConfig.slip_threshold) up past the training distribution's largest peak creepage (8 %).
 GUARD_THRESHOLDS = (0.03, 0.04, 0.05, 0.06, 0.08, 0.12)
 
 
 @dataclass(frozen=True)
 class SlipGuard:
-    """The guard's cut-and-reapply limit on the measured axle creepage (ReactiveWSP's rule, agents/wsp.py)."""
+    """The guard's cut-and-reapply limit on the measured wheel creepage (agents/wsp.py's ReactiveWSP's rule,
+    its cut anchored to the applied command)."""
 
     threshold: float
-    """Measured axle creepage above which the limit is cut, - (0.1 = 10 %)."""
+    """Measured wheel creepage above which the command is cut, - (0.1 = 10 %)."""
     cut: float = 0.5
-    """Factor on the limit at each decision above the threshold, -."""
+    """Factor on the previous decision's applied command at each decision above the threshold, -."""
     recovery: float = 0.5
     """Rise of the limit per second below the threshold, 1/s."""
     decision_interval: float = 0.1
@@ -55,7 +57,7 @@ class SlipGuard:
     def __post_init__(self) -> None:
         for name in ("threshold", "cut", "recovery", "decision_interval"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
                 raise AgentError(f"a slip guard's {name} must be a finite number, got {value!r}")
         if not (self.threshold > 0 and 0 <= self.cut < 1 and self.recovery > 0 and self.decision_interval > 0):
             raise AgentError("a slip guard needs threshold > 0, 0 <= cut < 1, recovery > 0 and decision_interval > "
@@ -73,13 +75,36 @@ class SlipGuard:
         return cls(**spec)
 
 
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer too large for a float, from a JSON file
+        return False
+
+
+def wheel_creepage(observations: np.ndarray, feature_names: tuple[str, ...]) -> np.ndarray:
+    """The larger of the two wheels' measured longitudinal creepage magnitudes, - (B,), from observations (B, F)
+    holding ``creepage_left_percent`` and ``creepage_right_percent`` (percent of the speed reference)."""
+    left = observations[:, feature_names.index("creepage_left_percent")]
+    right = observations[:, feature_names.index("creepage_right_percent")]
+    return np.maximum(np.abs(left), np.abs(right)) / 100.0
+
+
+def guard_limit(limit: np.ndarray, applied: np.ndarray, creepage: np.ndarray, guard: SlipGuard) -> np.ndarray:
+    """The guard's limit on the demand multiplier for this decision, [0, 1] (B,): ``cut`` x the multiplier
+    applied at the previous decision where the measured creepage passes the threshold, else the previous limit
+    raised by ``recovery`` x ``decision_interval`` up to 1."""
+    return np.where(creepage > guard.threshold, guard.cut * np.minimum(limit, applied),
+                    np.minimum(1.0, limit + guard.recovery * guard.decision_interval))
+
+
 #: The guard evaluate.py puts below every learned protection (NAME+guard), chosen by
 #: ``benchmarks/slip_guard.py --runs runs/sweep-wsp runs/sweep-brake`` on each training seed's own validation
 #: block (training conditions, 256 episodes; never a held-out curve): one guard for traction and braking, the
 #: fewest slip and slide events summed over the ten seeds, ties to the highest mean utilisation. Events summed
-#: (traction + braking) / mean utilisation: none 53 + 9 / 0.8351, 3 % 0 + 8 / 0.8336, 4 % 0 + 9 / 0.8345,
-#: 5 % 0 + 9 / 0.8346, 6 % 1 + 9 / 0.8347, 8 % 5 + 9 / 0.8347, 12 % 34 + 9 / 0.8350 (2-core AMD EPYC).
-SLIP_GUARD = SlipGuard(0.03)
+#: (traction + braking) / mean utilisation: none 53 + 9 / 0.8351, 3 % 0 + 9 / 0.8310, 4 % 0 + 10 / 0.8331,
+#: 5 % 0 + 9 / 0.8339, 6 % 0 + 8 / 0.8342, 8 % 0 + 8 / 0.8346, 12 % 15 + 8 / 0.8347 (2-core AMD EPYC).
+SLIP_GUARD = SlipGuard(0.08)
 
 
 class GuardedProtection(Wrapper):
@@ -95,6 +120,8 @@ class GuardedProtection(Wrapper):
             raise AgentError(f"a slip guard limits a traction command; {agent.kind!r} answers {agent.task!r}")
         if not isinstance(guard, SlipGuard):
             raise AgentError(f"a guarded protection needs a SlipGuard, got {type(guard).__name__}")
+        if isinstance(agent, GuardedProtection):
+            raise AgentError("a guarded agent does not wrap another guarded agent")
         super().__init__(agent.feature_names)
         self.agent = agent
         self.guard = guard
@@ -102,8 +129,11 @@ class GuardedProtection(Wrapper):
         options = getattr(agent, "env_options", None)
         if isinstance(options, dict):  # a learned protection's mode and reward (the rules have none)
             self.env_options = dict(options)
-        self._limit = ReactiveWSP(agent.feature_names, guard.threshold, guard.cut, guard.recovery,
-                                  guard.decision_interval)
+        for name in ("creepage_left_percent", "creepage_right_percent"):
+            if name not in agent.feature_names:
+                raise AgentError(f"a slip guard reads the observation's {name!r}, which {agent.kind!r} does not see")
+        self._limit = np.ones(0)  # per episode: the guard's limit on the demand multiplier
+        self._applied = np.ones(0)  # per episode: the multiplier applied at the previous decision
 
     @property
     def required_env_options(self) -> dict[str, Any]:
@@ -112,16 +142,24 @@ class GuardedProtection(Wrapper):
     def predict(self, observation: Any, *, episode_start: Any = None,
                 info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         values, single = as_batch(observation, self.n_features)
-        inner = np.asarray(self.agent.predict(values, episode_start=episode_start, info=info), np.float32)
-        limit = self._limit.predict(values, episode_start=episode_start, info=info)
-        # actions are 2 m - 1 for a multiplier m of the demand, so the lower action is the lower command
-        actions = np.minimum(np.clip(inner.reshape(len(values), 1), -1.0, 1.0), limit).astype(np.float32)
+        inner = np.asarray(self.agent.predict(values, episode_start=episode_start, info=info), np.float64)
+        inner = inner.reshape(len(values))
+        if not np.all(np.isfinite(inner)):
+            raise AgentError(f"{self.agent.kind!r} under the slip guard returned a non-finite command")
+        start = episode_mask(episode_start, len(values))
+        if self._limit.shape != (len(values),):
+            self._limit, self._applied = np.ones(len(values)), np.ones(len(values))
+        self._limit[start], self._applied[start] = 1.0, 1.0
+        self._limit = guard_limit(self._limit, self._applied, wheel_creepage(values, self.feature_names), self.guard)
+        # actions are 2 m - 1 for a multiplier m of the demand
+        self._applied = np.minimum((np.clip(inner, -1.0, 1.0) + 1.0) / 2.0, self._limit)
+        actions = (2.0 * self._applied - 1.0).astype(np.float32).reshape(-1, 1)
         return actions[0] if single else actions
 
     def describe(self) -> str:
         g = self.guard
-        return (f"{self.agent.describe()}; under a slip guard (cut x{g.cut:g} above {g.threshold:.1%} measured "
-                f"axle creepage, recovery {g.recovery:g}/s)")
+        return (f"{self.agent.describe()}; under a slip guard (the applied command cut x{g.cut:g} above "
+                f"{g.threshold:.1%} measured wheel creepage, recovery {g.recovery:g}/s)")
 
     def settings(self) -> dict[str, Any]:
         return {"guard": self.guard.to_json(), "inner": INNER_FOLDER}

@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=Path, nargs="+", required=True, help="sweep folders of learned protections")
     parser.add_argument("--episodes", type=int, default=256, help="validation episodes per seed (default 256)")
     parser.add_argument("--thresholds", type=float, nargs="+", default=list(GUARD_THRESHOLDS),
-                        help="measured axle creepages the guard may cut above, - (default: agents.guard's grid)")
+                        help="measured wheel creepages the guard may cut above, - (default: agents.guard's grid)")
     parser.add_argument("--out", type=Path, default=Path("runs/slip-guard"))
     args = parser.parse_args(argv)
     single_thread()
@@ -67,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
                 agent = load_agent(folder)
                 if agent.task != "traction" or not agent.needs_training:
                     continue
-                config = make_config(**agent.env_options)  # type: ignore[attr-defined]
+                # the wheelset it learned on, its mode and reward
+                config = make_config(**{**agent.required_env_options, **agent.env_options})  # type: ignore[attr-defined]
                 first = run_block("validation", seed, args.episodes).start
                 for threshold in [None, *args.thresholds]:
                     guard = None if threshold is None else SlipGuard(threshold,
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {kind} ({len(picked)} seeds) | " + " | ".join(cells) + " |")
     print("\nvalidation (training conditions): mean utilisation / slip or slide events summed over the seeds\n"
           + "\n".join(lines))
-    print(f"\nchosen: {'no guard' if chosen is None else f'a guard at {chosen:.0%} measured axle creepage'} "
+    print(f"\nchosen: {'no guard' if chosen is None else f'a guard at {chosen:.0%} measured wheel creepage'} "
           "(fewest events, ties to the highest utilisation)")
     report = {"settings": {"episodes": args.episodes, "runs": [str(p) for p in args.runs],
                            "thresholds": args.thresholds},

@@ -216,7 +216,7 @@ def test_slip_guard_scores_every_threshold_on_validation_and_writes_its_choice(t
     assert slip_guard.main(["--runs", str(sweep), "--episodes", "2", "--thresholds", "0.05", "--out", str(out)]) == 0
     report = json.loads((out / "slip_guard.json").read_text())
     assert [(r["seed"], r["threshold"]) for r in report["rows"]] == [(1, None), (1, 0.05)]
-    assert report["chosen_threshold"] in (None, 0.05)
+    assert report["chosen_threshold"] == slip_guard.choose(report["rows"])  # the rule, on the rows written
     assert "| protection |" in capsys.readouterr().out
 
 

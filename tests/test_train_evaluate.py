@@ -87,6 +87,19 @@ def test_evaluate_reports_regions_boundary_distance_and_calibration(runs, tmp_pa
     assert len(figures["calibration"]["reliability"]) == 10
 
 
+def test_evaluate_loads_a_saved_guarded_folder_after_the_registered_kinds(tmp_path):
+    import evaluate
+    from agents.guard import GuardedProtection, SlipGuard
+    from agents.wsp import FullTorque
+    from wheelrail_env.envs.config import make_config
+    from wheelrail_env.envs.observation import observation_names
+
+    names = observation_names(make_config(), drive=True)
+    folder = GuardedProtection(FullTorque(names), SlipGuard(0.08)).save(tmp_path / "guarded")
+    agents = evaluate.load_agents([folder], tmp_path, baselines=True)
+    assert list(agents)[-1] == "guarded" and "reactive-wsp" in agents  # a wrapper kind sorts after the registry's
+
+
 def test_utilisation_relative_to_the_peak_oracle_by_hand():
     import evaluate
 

@@ -1,5 +1,5 @@
-"""The slip guard of agents/guard.py: the lower of the inner command and ReactiveWSP's limit, saved and loaded
-like any agent, and acting on the plant's runaway."""
+"""The slip guard of agents/guard.py: the lower of the inner command and a cut-and-reapply limit anchored to the
+applied command, saved and loaded like any agent, and acting on the plant's runaway in traction and braking."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from agents import load_agent
 from agents.base import Agent, AgentError
 from agents.evaluation import run_traction
-from agents.guard import GuardedProtection, SlipGuard, guarded_name, with_guard
+from agents.guard import SLIP_GUARD, GuardedProtection, SlipGuard, guarded_name, with_guard
 from agents.wsp import FullTorque
 from wheelrail_env.envs.config import make_config
 from wheelrail_env.envs.observation import observation_names
@@ -36,10 +36,11 @@ class _Constant(Agent):
         return np.full((len(observation), 1), 2 * self.multiplier - 1, dtype=np.float32)
 
 
-def _observations(creepage_percent: float, rows: int = 2) -> np.ndarray:
+def _observations(creepage_percent: float, rows: int = 2, right_percent: float | None = None) -> np.ndarray:
     observation = np.zeros((rows, len(NAMES)), dtype=np.float32)
     observation[:, NAMES.index("creepage_left_percent")] = creepage_percent
-    observation[:, NAMES.index("creepage_right_percent")] = creepage_percent
+    observation[:, NAMES.index("creepage_right_percent")] = (creepage_percent if right_percent is None
+                                                             else right_percent)
     observation[:, NAMES.index("demand_ratio")] = 0.6
     return observation
 
@@ -60,10 +61,33 @@ def test_above_the_threshold_the_command_is_cut_then_recovers_at_its_rate():
     np.testing.assert_allclose(_multiplier(agent.predict(_observations(1.0))), 0.30, atol=1e-6)
 
 
-def test_the_guard_never_raises_the_inner_command():
+def test_below_the_threshold_the_guard_never_raises_the_inner_command():
     agent = GuardedProtection(_Constant(0.2), SlipGuard(0.05))
-    agent.predict(_observations(6.0), episode_start=True)  # limit 0.5, above the inner 0.2
-    np.testing.assert_allclose(_multiplier(agent.predict(_observations(6.0))), 0.2, atol=1e-6)  # limit 0.25
+    for _ in range(3):
+        np.testing.assert_allclose(_multiplier(agent.predict(_observations(1.0))), 0.2, atol=1e-6)
+
+
+def test_the_cut_halves_the_applied_command_not_only_the_limit():
+    agent = GuardedProtection(_Constant(0.2), SlipGuard(0.05))  # the inner agent asks for less than the limit
+    np.testing.assert_allclose(_multiplier(agent.predict(_observations(1.0), episode_start=True)), 0.2, atol=1e-6)
+    np.testing.assert_allclose(_multiplier(agent.predict(_observations(6.0))), 0.1, atol=1e-6)
+    np.testing.assert_allclose(_multiplier(agent.predict(_observations(6.0))), 0.05, atol=1e-6)
+
+
+def test_the_larger_wheel_creepage_triggers_the_cut():
+    agent = GuardedProtection(FullTorque(NAMES), SlipGuard(0.05))
+    action = agent.predict(_observations(0.0, right_percent=6.0), episode_start=True)
+    np.testing.assert_allclose(_multiplier(action), 0.5)
+
+
+def test_a_braking_slide_negative_creepage_is_cut_as_a_slip():
+    agent = GuardedProtection(FullTorque(NAMES), SlipGuard(0.05))
+    np.testing.assert_allclose(_multiplier(agent.predict(_observations(-6.0), episode_start=True)), 0.5)
+
+
+def test_a_non_finite_inner_command_is_refused():
+    with pytest.raises(AgentError, match="non-finite"):
+        GuardedProtection(_Constant(float("nan")), SlipGuard(0.05)).predict(_observations(1.0))
 
 
 def test_an_episode_start_forgets_the_cut():
@@ -81,7 +105,15 @@ def test_a_single_observation_gives_one_action():
 def test_the_guard_cuts_the_runaway_of_full_torque_on_the_plant():
     config = make_config(episode_seconds=10.0)
     raw = run_traction(FullTorque(NAMES), 8, 5, config)
-    held = run_traction(GuardedProtection(FullTorque(NAMES), SlipGuard(0.05)), 8, 5, config)
+    held = run_traction(GuardedProtection(FullTorque(NAMES), SLIP_GUARD), 8, 5, config)
+    assert raw.slip_event.sum() >= 4
+    assert held.slip_event.sum() < raw.slip_event.sum()
+
+
+def test_the_guard_cuts_a_braking_slide_under_a_command_below_full():
+    config = make_config(episode_seconds=10.0, mode="braking")
+    raw = run_traction(_Constant(0.9), 8, 5, config)
+    held = run_traction(GuardedProtection(_Constant(0.9), SLIP_GUARD), 8, 5, config)
     assert raw.slip_event.sum() >= 4
     assert held.slip_event.sum() < raw.slip_event.sum()
 
@@ -109,10 +141,29 @@ def test_a_tampered_guard_is_refused_on_load(tmp_path, guard):
         load_agent(folder)
 
 
-def test_a_guard_around_a_guard_is_refused_on_load(tmp_path):
-    outer = GuardedProtection(GuardedProtection(FullTorque(NAMES), SlipGuard(0.05)), SlipGuard(0.05))
+def test_a_guard_around_a_guard_is_refused():
     with pytest.raises(AgentError, match="does not wrap another guarded"):
-        load_agent(outer.save(tmp_path / "guarded"))
+        GuardedProtection(GuardedProtection(FullTorque(NAMES), SlipGuard(0.05)), SlipGuard(0.05))
+
+
+def test_a_saved_guard_around_a_guard_is_refused_before_the_inner_one_loads(tmp_path):
+    folder = GuardedProtection(FullTorque(NAMES), SlipGuard(0.05)).save(tmp_path / "guarded")
+    inner = GuardedProtection(FullTorque(NAMES), SlipGuard(0.05)).save(tmp_path / "inner")
+    import shutil
+
+    shutil.rmtree(folder / "inner")
+    shutil.copytree(inner, folder / "inner")
+    with pytest.raises(AgentError, match="does not wrap another guarded"):
+        load_agent(folder)
+
+
+def test_a_guard_setting_too_large_for_a_float_is_refused_on_load(tmp_path):
+    folder = GuardedProtection(FullTorque(NAMES), SlipGuard(0.05)).save(tmp_path / "guarded")
+    text = (folder / "agent.json").read_text().replace('"threshold": 0.05', '"threshold": 1' + "0" * 400)
+    assert '"threshold": 1000' in text
+    (folder / "agent.json").write_text(text)
+    with pytest.raises(AgentError, match="slip guard"):
+        load_agent(folder)
 
 
 def test_an_estimation_agent_cannot_be_guarded():
