@@ -215,6 +215,11 @@ class Wrapper(Agent):
     """The settings key of what the wrapper adds ("rule", "guard")."""
     agent: "Agent"
 
+    @property
+    def required_env_options(self) -> dict[str, Any]:
+        """The wrapped agent's: a wrapper answers the same episodes."""
+        return self.agent.required_env_options
+
     def save(self, folder: str | Path) -> Path:
         """Save the wrapped agent into ``folder/inner``, then the wrapper into ``folder/agent.json``."""
         folder = Path(folder)

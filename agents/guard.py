@@ -8,9 +8,10 @@ optimiser: a drive's slip detector (and, braking, the wheel-slide protection of 
 wheel speed whatever the controller above it asks for.
 
 :class:`GuardedProtection` wraps any traction agent (a learned policy, a baseline) with a :class:`SlipGuard`:
-every decision it applies the lower of the inner agent's command and the guard's limit (:func:`guard_limit`),
-a cut-and-reapply rule on the measured wheel creepage, the larger of the two wheels' (the observation's
-``creepage_*_percent`` against the speed reference; a slip event is either wheel past the slip limit). Above
+every decision it applies the lower of the inner agent's command and the guard's limit, a cut-and-reapply rule
+(:func:`agents.wsp.cut_and_reapply`, ReactiveWSP's) on the measured wheel creepage, the larger of the two
+wheels' (the observation's ``creepage_*_percent`` against the speed reference; a slip event is either wheel
+past the slip limit). Above
 ``threshold`` the limit becomes ``cut`` times the command applied at the previous decision (not times the
 limit: under an inner agent asking for less than the limit, a cut of the limit alone would not reduce what
 the wheel gets); below it the limit recovers by ``recovery`` per second up to 1. Below the threshold the
@@ -34,6 +35,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch, episode_mask
+from .wsp import cut_and_reapply
 
 #: Thresholds benchmarks/slip_guard.py chooses among, measured wheel creepage, -: from the conventional
 #: protection's 3 % (EnvConfig.slip_threshold) up past the training distribution's largest peak creepage (8 %).
@@ -90,14 +92,6 @@ def wheel_creepage(observations: np.ndarray, feature_names: tuple[str, ...]) -> 
     return np.maximum(np.abs(left), np.abs(right)) / 100.0
 
 
-def guard_limit(limit: np.ndarray, applied: np.ndarray, creepage: np.ndarray, guard: SlipGuard) -> np.ndarray:
-    """The guard's limit on the demand multiplier for this decision, [0, 1] (B,): ``cut`` x the multiplier
-    applied at the previous decision where the measured creepage passes the threshold, else the previous limit
-    raised by ``recovery`` x ``decision_interval`` up to 1."""
-    return np.where(creepage > guard.threshold, guard.cut * np.minimum(limit, applied),
-                    np.minimum(1.0, limit + guard.recovery * guard.decision_interval))
-
-
 #: The guard evaluate.py puts below every learned protection (NAME+guard), chosen by
 #: ``benchmarks/slip_guard.py --runs runs/sweep-wsp runs/sweep-brake`` on each training seed's own validation
 #: block (training conditions, 256 episodes; never a held-out curve): one guard for traction and braking, the
@@ -135,10 +129,6 @@ class GuardedProtection(Wrapper):
         self._limit = np.ones(0)  # per episode: the guard's limit on the demand multiplier
         self._applied = np.ones(0)  # per episode: the multiplier applied at the previous decision
 
-    @property
-    def required_env_options(self) -> dict[str, Any]:
-        return self.agent.required_env_options
-
     def predict(self, observation: Any, *, episode_start: Any = None,
                 info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         values, single = as_batch(observation, self.n_features)
@@ -150,7 +140,9 @@ class GuardedProtection(Wrapper):
         if self._limit.shape != (len(values),):
             self._limit, self._applied = np.ones(len(values)), np.ones(len(values))
         self._limit[start], self._applied[start] = 1.0, 1.0
-        self._limit = guard_limit(self._limit, self._applied, wheel_creepage(values, self.feature_names), self.guard)
+        g = self.guard
+        self._limit = cut_and_reapply(self._limit, self._applied, wheel_creepage(values, self.feature_names),
+                                      g.threshold, g.cut, g.recovery, g.decision_interval)
         # actions are 2 m - 1 for a multiplier m of the demand
         self._applied = np.minimum((np.clip(inner, -1.0, 1.0) + 1.0) / 2.0, self._limit)
         actions = (2.0 * self._applied - 1.0).astype(np.float32).reshape(-1, 1)

@@ -302,10 +302,6 @@ class StableEstimator(Wrapper):
         self._state: dict[str, np.ndarray] = rule.new_state(0)
 
     @property
-    def required_env_options(self) -> dict[str, Any]:
-        return self.agent.required_env_options
-
-    @property
     def regresses_peak(self) -> bool:
         return self.agent.regresses_peak
 

@@ -39,6 +39,16 @@ ORACLE_MARGIN = 0.85
 _DRIVE_FEATURES = ("creepage_left_percent", "creepage_right_percent", "demand_ratio")
 
 
+def cut_and_reapply(limit: np.ndarray, applied: np.ndarray, creepage: np.ndarray, threshold: float, cut: float,
+                    recovery: float, decision_interval: float) -> np.ndarray:
+    """The next limit on the demand multiplier, [0, 1] (B,), of a cut-and-reapply protection: where the measured
+    creepage (-, B) passes ``threshold``, ``cut`` times the lower of the limit and the multiplier applied at the
+    previous decision (the limit itself for :class:`ReactiveWSP`, whose limit is its command); elsewhere the
+    limit raised by ``recovery`` (1/s) x ``decision_interval`` (s), up to 1."""
+    return np.where(creepage > threshold, cut * np.minimum(limit, applied),
+                    np.minimum(1.0, limit + recovery * decision_interval))
+
+
 class _Rule(Agent):
     task = "traction"
     needs_training = False
@@ -90,9 +100,8 @@ class ReactiveWSP(_Rule):
             self._limit = np.ones(len(values))
         self._limit[start] = 1.0
         axle = np.abs(0.5 * (values[:, self._left] + values[:, self._right])) / 100.0
-        slipping = axle > self.threshold
-        self._limit = np.where(slipping, self._limit * self.cut,
-                               np.minimum(1.0, self._limit + self.recovery * self.decision_interval))
+        self._limit = cut_and_reapply(self._limit, self._limit, axle, self.threshold, self.cut, self.recovery,
+                                      self.decision_interval)
         actions = self._action(self._limit)
         return actions[0] if single else actions
 
