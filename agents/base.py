@@ -166,7 +166,7 @@ class Agent(ABC):
             raise AgentError(f"{folder / AGENT_FILE}: env_model must be one of {', '.join(MODELS)}, got {env_model!r}")
         try:
             agent = cls._from_record(folder, tuple(record["feature_names"]), record["settings"], files)
-            agent.env_model = env_model
+            agent._restore_env_model(env_model)
             return agent
         except AgentError as error:
             if str(folder) in str(error):
@@ -175,6 +175,10 @@ class Agent(ABC):
         except (TypeError, ValueError, KeyError, IndexError, AttributeError) as error:
             raise AgentError(f"cannot load {folder / AGENT_FILE}: its settings do not fit a {cls.kind!r} agent "
                              f"({type(error).__name__}: {one_line(error)})") from None
+
+    def _restore_env_model(self, env_model: str | None) -> None:
+        """Set the wheelset model a loaded agent.json records (:meth:`load`'s hook)."""
+        self.env_model = env_model
 
     @classmethod  # noqa: B027 - a hook, empty by default
     def _check_folder(cls, folder: Path) -> None:
@@ -219,6 +223,14 @@ class Wrapper(Agent):
     def required_env_options(self) -> dict[str, Any]:
         """The wrapped agent's: a wrapper answers the same episodes."""
         return self.agent.required_env_options
+
+    def _restore_env_model(self, env_model: str | None) -> None:
+        """The wrapped agent's wheelset model, which the wrapper's agent.json may only repeat: AgentError where
+        it records another (an edited file), which would otherwise hide the model the inner agent learned on."""
+        inner = self.agent.env_model
+        if env_model is not None and env_model != inner:
+            raise AgentError(f"it records env_model {env_model!r}, but its inner agent learned on {inner!r}")
+        self.env_model = inner
 
     def save(self, folder: str | Path) -> Path:
         """Save the wrapped agent into ``folder/inner``, then the wrapper into ``folder/agent.json``."""

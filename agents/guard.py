@@ -123,6 +123,10 @@ class GuardedProtection(Wrapper):
         options = getattr(agent, "env_options", None)
         if isinstance(options, dict):  # a learned protection's mode and reward (the rules have none)
             self.env_options = dict(options)
+        inner_interval = agent.required_env_options.get("decision_interval", guard.decision_interval)
+        if inner_interval != guard.decision_interval:
+            raise AgentError(f"a slip guard deciding every {guard.decision_interval} s cannot guard {agent.kind!r}, "
+                             f"which decides every {inner_interval} s")
         for name in ("creepage_left_percent", "creepage_right_percent"):
             if name not in agent.feature_names:
                 raise AgentError(f"a slip guard reads the observation's {name!r}, which {agent.kind!r} does not see")
@@ -152,6 +156,11 @@ class GuardedProtection(Wrapper):
         g = self.guard
         return (f"{self.agent.describe()}; under a slip guard (the applied command cut x{g.cut:g} above "
                 f"{g.threshold:.1%} measured wheel creepage, recovery {g.recovery:g}/s)")
+
+    @property
+    def required_env_options(self) -> dict[str, Any]:
+        """The wrapped agent's, and the decision interval the guard's recovery assumes."""
+        return {**self.agent.required_env_options, "decision_interval": self.guard.decision_interval}
 
     def settings(self) -> dict[str, Any]:
         return {"guard": self.guard.to_json(), "inner": INNER_FOLDER}

@@ -52,6 +52,8 @@ def cut_and_reapply(limit: np.ndarray, applied: np.ndarray, creepage: np.ndarray
 class _Rule(Agent):
     task = "traction"
     needs_training = False
+    #: Time between decisions the rule's rates assume, s (None: a rule without rates).
+    decision_interval: float | None = None
 
     def __init__(self, feature_names: tuple[str, ...]) -> None:
         super().__init__(feature_names)
@@ -59,6 +61,13 @@ class _Rule(Agent):
         if missing:
             raise AgentError(f"{self.kind} reads the drive's features; the observation lacks {missing}")
         self._left, self._right, self._demand = (self.feature_names.index(n) for n in _DRIVE_FEATURES)
+
+    @property
+    def required_env_options(self) -> dict[str, Any]:
+        """The decision interval its rates assume, where it has rates: a saved rule evaluated on an environment
+        deciding at another rate would recover at another speed than it was set for."""
+        options = super().required_env_options
+        return options if self.decision_interval is None else {**options, "decision_interval": self.decision_interval}
 
     @staticmethod
     def _action(multiplier: np.ndarray) -> np.ndarray:
@@ -82,6 +91,7 @@ class ReactiveWSP(_Rule):
     """Cut-and-reapply protection on the measured axle creepage (see the module docstring)."""
 
     kind = "reactive-wsp"
+    decision_interval: float
 
     def __init__(self, feature_names: tuple[str, ...], threshold: float = 0.03, cut: float = 0.5,
                  recovery: float = 0.5, decision_interval: float = 0.1) -> None:

@@ -183,3 +183,27 @@ def test_with_guard_adds_the_learned_protections_only_under_their_names():
     assert list(agents) == ["ppo-wsp/seed-3", "ppo-wsp+guard/seed-3", "full-torque"]
     assert agents["ppo-wsp+guard/seed-3"].agent is learned  # type: ignore[attr-defined]
     assert guarded_name("ppo-wsp") == "ppo-wsp+guard"
+
+
+def test_a_saved_guard_recording_another_wheelset_than_its_inner_agent_is_refused(tmp_path):
+    inner = load_agent(MODELS / "ppo-wsp")
+    folder = GuardedProtection(inner, SlipGuard(0.05)).save(tmp_path / "guarded")
+    assert load_agent(folder).env_model == inner.env_model  # the inner agent's, repeated
+    other = "paper" if inner.env_model == "realistic" else "realistic"
+    record = json.loads((folder / "agent.json").read_text())
+    record["env_model"] = other
+    (folder / "agent.json").write_text(json.dumps(record))
+    with pytest.raises(AgentError, match="inner agent learned on"):
+        load_agent(folder)
+
+
+def test_the_guard_asks_for_the_decision_interval_its_recovery_assumes():
+    guarded_agent = GuardedProtection(FullTorque(NAMES), SlipGuard(0.05, decision_interval=0.05))
+    assert guarded_agent.required_env_options["decision_interval"] == 0.05
+
+
+def test_a_guard_deciding_at_another_rate_than_its_inner_rule_is_refused():
+    from agents.wsp import ReactiveWSP
+
+    with pytest.raises(AgentError, match="decides every 0.05 s"):
+        GuardedProtection(ReactiveWSP(NAMES, decision_interval=0.05), SlipGuard(0.05, decision_interval=0.1))

@@ -163,3 +163,8 @@ def test_peak_oracle_needs_the_true_creepage():
 def test_peak_oracle_refuses_a_target_beyond_its_runaway():
     with pytest.raises(AgentError, match="runaway"):
         PeakOracleWSP(NAMES, creep_target=3.0, runaway=2.0)
+
+
+def test_a_rule_with_rates_asks_for_the_decision_interval_they_assume():
+    assert ReactiveWSP(NAMES, decision_interval=0.05).required_env_options == {"decision_interval": 0.05}
+    assert "decision_interval" not in FullTorque(NAMES).required_env_options  # no rates
