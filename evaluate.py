@@ -1,7 +1,7 @@
 """Evaluate wheelrail's agents on held-out rail conditions that no agent saw in training.
 
 With no arguments it loads every agent shipped in models/ (small models that `python train.py --agent all
---out models` reproduces) and builds the four WSP baselines, then:
+--out models` reproduces) and builds the five WSP baselines, then:
 
 * adhesion estimation: records --episodes held-out AdhesionEstimation episodes (30 s each, curves C_E-C_H by
   default, or those of --curves) and runs every estimation agent on the same observations: accuracy,
@@ -57,6 +57,7 @@ try:
     from agents.data import record_episodes
     from agents.evaluation import confidence_metrics, estimation_metrics, run_estimation, run_traction, traction_metrics
     from agents.seeds import EVALUATION_SEED, RUN_BLOCKS_START, evaluation_block, seeds_consumed
+    from agents.seeking import SeekingWSP
     from agents.training import build_baseline, jsonable, single_thread
     from agents.wsp import FullTorque, OracleWSP, PeakOracleWSP, ReactiveWSP
 except ModuleNotFoundError as error:  # the agents extra is not installed
@@ -75,25 +76,10 @@ from wheelrail_env.physics.curve_generator import (
     heldout_region_curves,
 )
 
-try:
-    from tqdm import tqdm
-
-    from agents import AGENTS, Agent, load_agent
-    from agents.braking import START_SPEED, STOP_SPEED, agent_mode, low_adhesion_curves, run_stopping
-    from agents.data import record_episodes
-    from agents.evaluation import confidence_metrics, estimation_metrics, run_estimation, run_traction, traction_metrics
-    from agents.seeds import EVALUATION_SEED, RUN_BLOCKS_START, evaluation_block, seeds_consumed
-    from agents.training import build_baseline, jsonable, single_thread
-    from agents.wsp import FullTorque, OracleWSP, PeakOracleWSP, ReactiveWSP
-except ModuleNotFoundError as error:  # the agents extra is not installed
-    if error.name not in ("torch", "stable_baselines3", "tqdm", "matplotlib"):
-        raise
-    sys.exit(f'error: evaluate.py needs {error.name}, from the agents extra: pip install "wheelrail[agents]"')
-
 ROOT = Path(__file__).resolve().parent
 #: Where the shipped models live; `python train.py --agent all --out models` rebuilds them.
 MODELS = ROOT / "models"
-BASELINES = (FullTorque.kind, ReactiveWSP.kind, OracleWSP.kind, PeakOracleWSP.kind)
+BASELINES = (FullTorque.kind, ReactiveWSP.kind, SeekingWSP.kind, OracleWSP.kind, PeakOracleWSP.kind)
 #: Stopping runs per low-adhesion curve in the braking section's stopping test.
 STOPPING_EPISODES = 16
 #: What an evaluation writes in --out (a folder holding only these may be replaced by a new evaluation).
@@ -123,7 +109,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="JSON files of rules by agent kind (benchmarks/stability.py's rules.json, "
                              "benchmarks/cautious.py's): each estimation agent with a rule in a file is also scored "
                              "held by it, as NAME+stable (dwell, posterior) or NAME+cautious (risk)")
-    parser.add_argument("--no-baselines", action="store_true", help="leave out the four WSP baselines")
+    parser.add_argument("--no-baselines", action="store_true", help="leave out the five WSP baselines")
     parser.add_argument("--no-guard", action="store_true",
                         help="leave out the learned protections under the slip guard (agents/guard.py), scored by "
                              "default beside each as NAME+guard")

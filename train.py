@@ -44,7 +44,7 @@ from wheelrail_env.errors import WheelrailError
 
 #: What --agent all trains, in this order (the WSP baselines are rules; their folders are written too).
 ALL = ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-braking", "full-torque", "reactive-wsp",
-       "oracle-wsp", "peak-oracle-wsp")
+       "seeking-wsp", "oracle-wsp", "peak-oracle-wsp")
 
 
 def _positive(text: str) -> int:

@@ -4,21 +4,24 @@ to wheel-slip-protection traction commands.
 Every agent shares one interface (:class:`agents.base.Agent`: predict from observations, save, load), so
 train.py and evaluate.py treat them alike and a user's own agent plugs in:
 
-===================  ==========  ============================================================================
-kind                 task        what it is
-===================  ==========  ============================================================================
-``threshold``        adhesion    the paper's smallest-residual rule, calibrated on training episodes (JSON)
-``classifier``       adhesion    torch MLP over 1 s of observations; class and peak-adhesion heads
-``ppo``              adhesion    stable-baselines3 PPO on AdhesionEstimation-v0
-``dqn``              adhesion    stable-baselines3 DQN on AdhesionEstimation-v0
-``imm``              adhesion    Bayes decision on the IMM's model probabilities, calibrated (JSON)
-``ppo-wsp``          traction    stable-baselines3 PPO on TractionControl-v0
-``ppo-wsp-braking``  traction    the same PPO on BrakingControl-v0 (wheel-slide protection, agents/braking.py)
-``full-torque``      traction    baseline: no protection
-``reactive-wsp``     traction    baseline: conventional cut-and-reapply protection
-``oracle-wsp``       traction    baseline: knows the true creep curve, asks for 0.85 of its peak
-``peak-oracle-wsp``  traction    baseline: knows the rail and its true creepage, holds it at the peak (the best)
-===================  ==========  ============================================================================
+===========================  ==========  ============================================================================
+kind                         task        what it is
+===========================  ==========  ============================================================================
+``threshold``                adhesion    the paper's smallest-residual rule, calibrated on training episodes (JSON)
+``classifier``               adhesion    torch MLP over 1 s of observations; class and peak-adhesion heads
+``ppo``                      adhesion    stable-baselines3 PPO on AdhesionEstimation-v0
+``dqn``                      adhesion    stable-baselines3 DQN on AdhesionEstimation-v0
+``imm``                      adhesion    Bayes decision on the IMM's model probabilities, calibrated (JSON)
+``ppo-wsp``                  traction    stable-baselines3 PPO on TractionControl-v0
+``ppo-wsp-braking``          traction    the same PPO on BrakingControl-v0 (wheel-slide protection, agents/braking.py)
+``ppo-wsp-seeking``          traction    PPO correcting the seeking rule's command (agents/residual.py)
+``ppo-wsp-braking-seeking``  traction    the same, braking
+``full-torque``              traction    baseline: no protection
+``reactive-wsp``             traction    baseline: conventional cut-and-reapply protection
+``seeking-wsp``              traction    baseline: seeks the knee of the measured torque-creepage curve (seeking.py)
+``oracle-wsp``               traction    baseline: knows the true creep curve, asks for 0.85 of its peak
+``peak-oracle-wsp``          traction    baseline: knows the rail and its true creepage, holds it at the peak (the best)
+===========================  ==========  ============================================================================
 
 ``stable`` (agents/stability.py) wraps any estimation agent with a rule that holds its class on a steady rail,
 or (agents/cautious.py's risk rule) answers the highest class whose stated probability of over-stating the grip
@@ -37,14 +40,16 @@ from .classifier import ClassifierConfig, TorchClassifier
 from .guard import GuardedProtection
 from .imm import IMMAgent
 from .policies import DQNEstimator, PPOEstimator, PPOTraction, SB3Policy
+from .residual import PPOSeeking, PPOSeekingBraking
+from .seeking import SeekingWSP
 from .stability import StableEstimator
 from .threshold import ThresholdClassifier
 from .wsp import FullTorque, OracleWSP, PeakOracleWSP, ReactiveWSP
 
 #: Agent classes by kind, the names train.py's --agent accepts.
 AGENTS: dict[str, type[Agent]] = {cls.kind: cls for cls in (
-    ThresholdClassifier, TorchClassifier, PPOEstimator, DQNEstimator, IMMAgent, PPOTraction, PPOBraking,
-    FullTorque, ReactiveWSP, OracleWSP, PeakOracleWSP)}
+    ThresholdClassifier, TorchClassifier, PPOEstimator, DQNEstimator, IMMAgent, PPOTraction, PPOBraking, PPOSeeking,
+    PPOSeekingBraking, FullTorque, ReactiveWSP, SeekingWSP, OracleWSP, PeakOracleWSP)}
 
 
 def load_agent(folder: str | Path) -> Agent:
@@ -79,5 +84,6 @@ def _agent_class(folder: str | Path) -> type[Agent]:
 
 
 __all__ = ["AGENTS", "Agent", "AgentError", "ClassifierConfig", "DQNEstimator", "FullTorque", "GuardedProtection",
-           "IMMAgent", "OracleWSP", "PPOBraking", "PPOEstimator", "PPOTraction", "PeakOracleWSP", "ReactiveWSP",
-           "SB3Policy", "StableEstimator", "ThresholdClassifier", "TorchClassifier", "load_agent", "trust_folder"]
+           "IMMAgent", "OracleWSP", "PPOBraking", "PPOEstimator", "PPOSeeking", "PPOSeekingBraking", "PPOTraction",
+           "PeakOracleWSP", "ReactiveWSP", "SB3Policy", "SeekingWSP", "StableEstimator", "ThresholdClassifier",
+           "TorchClassifier", "load_agent", "trust_folder"]

@@ -47,7 +47,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.torch_layers import FlattenExtractor
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecFrameStack, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 from stable_baselines3.dqn.policies import DQNPolicy
 from torch import nn
 
@@ -140,6 +140,9 @@ class SB3Policy(Agent):
     defaults: ClassVar[PolicyConfig]
 
     model_files = (MODEL_FILE,)
+    #: Inputs the policy appends to each observation itself after the fed-back answer (agents/residual.py: the
+    #: base rule's command); the environment's own observation is the same as every agent's.
+    extra_inputs: ClassVar[int] = 0
 
     def __init__(self, feature_names: tuple[str, ...], model: BaseAlgorithm | BasePolicy, history: int,
                  obs_mean: np.ndarray, obs_var: np.ndarray, clip: float = 10.0, epsilon: float = 1e-8,
@@ -175,8 +178,9 @@ class SB3Policy(Agent):
 
     @property
     def n_inputs(self) -> int:
-        """Features of one input to the network: the observation's and the fed-back previous answer's."""
-        return self.n_features + self.feedback
+        """Features of one input to the network: the observation's, the fed-back previous answer's and the
+        policy's own :attr:`extra_inputs`."""
+        return self.n_features + self.feedback + self.extra_inputs
 
     # -- training ------------------------------------------------------------------------------------------
     @classmethod
@@ -184,12 +188,20 @@ class SB3Policy(Agent):
                  training: bool = True) -> VecNormalize:
         """The wrapped vector env of training (or, ``training=False``, of validation)."""
         options = dict(config.env_options, split=split)
+        env: VecEnv
         if workers > 1:
             env = make_vec_env(f"wheelrail_env:{cls.env_id}", n_envs=workers, seed=seed, env_kwargs=options,
                                vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "spawn"})
         else:
             env = VecMonitor(NativeVecEnv(_native(cls.env_id, n_envs, options), seed=seed))
+        env = cls.wrap_env(env, config.env_options)
         return VecNormalize(VecFrameStack(env, config.history), norm_obs=True, norm_reward=False, training=training)
+
+    @classmethod
+    def wrap_env(cls, env: VecEnv, env_options: dict[str, Any]) -> VecEnv:
+        """The training environment below the frame stack (a hook: agents/residual.py puts its base rule
+        there); ``env`` itself by default."""
+        return env
 
     @classmethod
     def train(cls, seed: int = 0, out: Path | None = None, config: PolicyConfig | None = None, workers: int = 1,
@@ -248,16 +260,23 @@ class SB3Policy(Agent):
             self._stack = np.zeros((len(values), self.history * self.n_inputs), dtype=np.float32)
             self._previous = np.full(len(values), -1, dtype=np.int64)
         self._stack[start] = 0.0  # as VecFrameStack after a reset
+        inputs = values
         if self.feedback:  # the environment's previous_class_* features, from this policy's own answers
             self._previous[start] = -1
-            values = np.concatenate([values, previous_one_hot(self._previous, self.feedback)], axis=1)
+            inputs = np.concatenate([inputs, previous_one_hot(self._previous, self.feedback)], axis=1)
+        inputs = self._with_extra_inputs(inputs, values, start)
         self._stack = np.roll(self._stack, -self.n_inputs, axis=1)
-        self._stack[:, -self.n_inputs:] = values
+        self._stack[:, -self.n_inputs:] = inputs
         actions, _ = self.policy.predict(self._normalise(self._stack), deterministic=True)
         actions = self._format(np.asarray(actions))
         if self.feedback:
             self._previous = actions.astype(np.int64).reshape(-1)  # astype copies
         return actions[0] if single else actions
+
+    def _with_extra_inputs(self, inputs: np.ndarray, observation: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """``inputs`` (B, features + feedback) with the :attr:`extra_inputs` appended, from the observation and
+        the episode starts (a hook: none by default)."""
+        return inputs
 
     def _format(self, actions: np.ndarray) -> np.ndarray:
         return actions
@@ -295,7 +314,7 @@ class SB3Policy(Agent):
             raise AgentError(f"{folder / AGENT_FILE} has no description of the network (settings['policy'])")
         policy = policy_from_json(settings.pop("policy"), cls.algorithm, folder / AGENT_FILE)
         history, feedback = settings.get("history"), settings.get("feedback", 0)
-        n_inputs = history * (len(feature_names) + feedback) \
+        n_inputs = history * (len(feature_names) + feedback + cls.extra_inputs) \
             if isinstance(history, int) and isinstance(feedback, int) else None
         _check_spaces(cls, policy, n_inputs, folder / AGENT_FILE)
         load_weights(policy, folder / MODEL_FILE, files[MODEL_FILE])

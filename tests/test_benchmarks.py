@@ -228,3 +228,35 @@ def test_slip_guard_chooses_the_fewest_events_then_the_highest_utilisation():
     rows = [row(None, 3, 0.9), row(0.03, 0, 0.8), row(0.05, 0, 0.85), row(0.05, 0, 0.85), row(0.03, 0, 0.8),
             row(None, 0, 0.9)]
     assert choose(rows) == 0.05  # none slips 3 times in all; of the two without events, 0.05 delivers more
+
+
+def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp_path, capsys, monkeypatch):
+    seeking = load_script("seeking_wsp")
+    monkeypatch.setattr(seeking, "GRIDS", ({"share": (0.2, 0.35), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
+                                            "cut": (0.5,)},
+                                           {"share": (0.35,), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
+                                            "cut": (0.5,)}))  # the second grid repeats a setting: run once
+    out = tmp_path / "seeking"
+    assert seeking.main(["--episodes", "1", "--out", str(out)]) == 0
+    report = json.loads((out / "seeking_wsp.json").read_text())
+    assert [(r["mode"], r["settings"]["share"]) for r in report["rows"]] == [
+        ("traction", 0.2), ("traction", 0.35), ("braking", 0.2), ("braking", 0.35)]
+    assert set(report["reference"]) == {"traction", "braking"}
+    events = sum(r["events"] for r in report["reference"].values())
+    assert report["chosen"] == seeking.choose(report["rows"], events)  # the rule, on the rows written
+    assert "| reactive-wsp |" in capsys.readouterr().out
+
+
+def test_seeking_wsp_chooses_the_best_utilisation_within_the_conventional_events():
+    choose = load_script("seeking_wsp").choose
+
+    def row(share, mode, events, utilisation):
+        return {"settings": {"share": share}, "mode": mode, "events": events, "utilisation": utilisation}
+
+    rows = [row(0.1, "traction", 2, 0.95), row(0.1, "braking", 2, 0.95),   # best, but 4 events
+            row(0.2, "traction", 1, 0.85), row(0.2, "braking", 1, 0.87),   # 2 events, mean 0.86
+            row(0.35, "traction", 0, 0.80), row(0.35, "braking", 0, 0.80)]
+    assert choose(rows, reference_events=2) == {"share": 0.2}
+    assert choose(rows, reference_events=0) == {"share": 0.35}
+    # nothing within the reference: the fewest events
+    assert choose(rows[:4], reference_events=0) == {"share": 0.2}

@@ -50,8 +50,8 @@ def test_train_records_the_agents_figures_on_its_validation_episodes(runs):
 def test_train_help_lists_every_agent():
     completed = _run("train.py", "--help")
     assert completed.returncode == 0
-    for kind in ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-braking", "reactive-wsp", "oracle-wsp",
-                 "peak-oracle-wsp"):
+    for kind in ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-braking", "reactive-wsp", "seeking-wsp",
+                 "oracle-wsp", "peak-oracle-wsp"):
         assert kind in completed.stdout
 
 
@@ -67,8 +67,8 @@ def test_evaluate_runs_end_to_end_on_given_runs(runs, tmp_path):
     assert completed.returncode == 0, completed.stderr[-2000:]
     results = json.loads((out / "results.json").read_text())
     assert set(results["estimation"]) == {"threshold", "classifier"}
-    assert set(results["traction"]) == {"ppo-wsp", "ppo-wsp+guard", "full-torque", "reactive-wsp", "oracle-wsp",
-                                        "peak-oracle-wsp"}  # the learned protection also under the slip guard
+    assert set(results["traction"]) == {"ppo-wsp", "ppo-wsp+guard", "full-torque", "reactive-wsp", "seeking-wsp",
+                                        "oracle-wsp", "peak-oracle-wsp"}  # the learned one also under the guard
     assert results["braking"] == {}  # no braking agent, no --braking: no braking section
     for name in ("confusion.png", "timeline.png", "traction.png", "estimation.csv", "traction.csv"):
         assert (out / name).exists(), name
@@ -122,7 +122,7 @@ def test_evaluate_runs_the_braking_section_for_a_braking_agent(tmp_path):
     assert completed.returncode == 0, completed.stderr[-2000:]
     results = json.loads((out / "results.json").read_text())
     assert "ppo-wsp-braking" not in results["traction"]  # a braking agent drives only the braking section
-    assert set(results["braking"]) == {"ppo-wsp-braking", "full-torque", "reactive-wsp", "oracle-wsp",
+    assert set(results["braking"]) == {"ppo-wsp-braking", "full-torque", "reactive-wsp", "seeking-wsp", "oracle-wsp",
                                        "peak-oracle-wsp"}  # --no-guard: no ppo-wsp-braking+guard
     peak = results["braking"]["peak-oracle-wsp"]
     assert peak["utilisation_vs_peak_oracle"] == 1.0 and peak["stopping"]["curves"]["C_H"]["stopped_share"] == 1.0

@@ -1,0 +1,142 @@
+"""An adhesion-seeking wheel-slip protection: it finds the knee of the rail's creep curve from what the drive
+measures, with nothing about the rail in its settings.
+
+The conventional protection (:class:`agents.wsp.ReactiveWSP`) waits for the wheel to slip past a fixed creepage
+(3 %) and halves the command; a learned protection (ppo-wsp) learns where the training rails peak and keeps
+below that, which on a rail of another shape (a soft third-body layer whose peak lies at 3-5 % creepage) leaves
+much of the grip unused (issue #17: 0.742 of the best possible on the generator's held-out region against the
+conventional rule's 0.802). An adhesion-optimising drive instead tracks the slope of its own operating point on
+the creep curve (the adhesion-optimising or creep control of modern traction drives: Spiryagin, Lee and Yoo,
+Mech. Syst. Signal Process. 22 (2008) 709-720, an observer of the optimal adhesive force; Tian, Daniel, Liu and
+Meehan, Computers in Railways XIV (2014), a creep controller on Polach's model): while more torque still buys
+more force the wheel is on the rising side, and where the slope collapses it is at the knee.
+
+:class:`SeekingWSP` does that once a decision interval (0.1 s) on two measured quantities:
+
+* the adhesion in use ``a = |torque_ratio| x ADHESION_REFERENCE`` (torque / (2 N r_o), what the drive applies;
+  in the quasi-steady state of a 0.1 s interval it equals the creep force, the wheel's inertia aside);
+* the axle creepage ``s``, the mean of the two wheels' measured creepages (``creepage_*_percent``, against
+  the speed reference, as ReactiveWSP reads it).
+
+Between two decisions where the creepage rose by more than ``min_rise`` it forms the measured tangent
+``da / ds`` of the torque-creepage curve, and keeps a reference tangent ``k``: the largest tangent measured
+recently (forgotten with time constant ``memory`` seconds, so a new rail sets its own). Then, for the allowed
+share ``L`` of the demand (1 at an episode's start):
+
+* the axle creepage above ``runaway`` (the wheel runs away past any peak): ``L <- cut x L``;
+* else, the knee (the creepage rose and the torque did not, or the tangent fell below ``share x k``):
+  ``L <- back x L``, a small step back below the knee;
+* else ``L <- min(1, L + rate x decision_interval)``: reach for more.
+
+Why a tangent relative to the rail's own, and not a tangent in adhesion per creepage: an absolute threshold
+would carry a slope in the settings, and initial slopes run from about 6 (a soft third-body layer) to Kalker's
+202 (dry, this contact); ``share x k`` is the same rule on every curve of the same shape scaled in either axis.
+Tangents are differences, so the speed reference's error (a creepage offset up to 0.5 %) drops out.
+
+It reads magnitudes only, so it protects in braking as in traction. It knows nothing about the rail but what
+the drive measures; its settings (below) were chosen on training-condition validation episodes by
+``benchmarks/seeking_wsp.py``, never on a held-out curve.
+
+What it cannot do: a step from a high-grip rail to a very low one (0.37 to 0.023 in one validation episode)
+runs the wheel away within two decisions, before any tangent is measured, so it relies on the runaway cut as
+ReactiveWSP does; and it must cross the knee to find it, so it sits on the knee's both sides in turn.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from wheelrail_env.envs.config import ADHESION_REFERENCE
+
+from .base import AgentError, as_batch, episode_mask
+from .wsp import _Rule
+
+#: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` on 256
+#: validation episodes of the training conditions per task (seeds from 1,000,000), traction and braking, by the
+#: rule fixed before it ran: the highest mean utilisation among settings with no more slip and slide events
+#: (summed over both tasks) than the conventional protection on the same episodes (reactive-wsp: 0.8408 / 5
+#: traction, 0.8428 / 12 braking). Chosen, of 108 settings: traction 0.8909 / 3 events, braking 0.8910 / 12
+#: (2-core AMD EPYC). Its reach (2/s) is the grid's largest; the largest share and runaway of the grid (0.7, 8 %)
+#: deliver up to 0.004 more with 19-77 events.
+SEEK_SHARE = 0.5
+SEEK_BACK = 0.9
+SEEK_RATE = 2.0
+SEEK_RUNAWAY = 0.05
+SEEK_CUT = 0.25
+SEEK_MEMORY = 3.0
+#: Least rise of the axle creepage between two decisions that gives a tangent, -: 0.05 % (an assumption: well
+#: above the measured creepage's decision-to-decision jitter on a steady command, a tenth of the smallest
+#: training rail's peak creepage).
+SEEK_MIN_RISE = 0.0005
+
+
+class SeekingWSP(_Rule):
+    """Adhesion-seeking protection on the measured torque-creepage tangent (see the module docstring)."""
+
+    kind = "seeking-wsp"
+    decision_interval: float
+
+    def __init__(self, feature_names: tuple[str, ...], share: float = SEEK_SHARE, back: float = SEEK_BACK,
+                 rate: float = SEEK_RATE, runaway: float = SEEK_RUNAWAY, cut: float = SEEK_CUT,
+                 memory: float = SEEK_MEMORY, min_rise: float = SEEK_MIN_RISE,
+                 decision_interval: float = 0.1) -> None:
+        super().__init__(feature_names)
+        values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
+                  "min_rise": min_rise, "decision_interval": decision_interval}
+        for name, value in values.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
+        if not (0 < share < 1 and 0 < back < 1 and 0 <= cut < 1 and rate > 0 and runaway > 0 and memory > 0
+                and min_rise > 0 and decision_interval > 0):
+            raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 <= cut < 1 and rate, "
+                             f"runaway, memory, min_rise, decision_interval > 0; got {values}")
+        self.share, self.back, self.rate, self.runaway = float(share), float(back), float(rate), float(runaway)
+        self.cut, self.memory, self.min_rise = float(cut), float(memory), float(min_rise)
+        self.decision_interval = float(decision_interval)
+        self._torque = self.feature_names.index("torque_ratio") if "torque_ratio" in self.feature_names else None
+        if self._torque is None:
+            raise AgentError(f"{self.kind} reads the drive's torque_ratio; the observation lacks it")
+        self._reset(0)
+
+    def _reset(self, batch: int) -> None:
+        self._limit = np.ones(batch)        # allowed share of the demand, -
+        self._adhesion = np.zeros(batch)    # adhesion in use at the previous decision, -
+        self._creepage = np.zeros(batch)    # axle creepage at the previous decision, -
+        self._reference = np.zeros(batch)   # the rail's recent largest tangent, adhesion per unit creepage
+
+    def predict(self, observation: Any, *, episode_start: Any = None,
+                info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        values, single = as_batch(observation, self.n_features)
+        batch = len(values)
+        if self._limit.shape != (batch,):
+            self._reset(batch)
+        adhesion = np.abs(values[:, self._torque].astype(np.float64)) * ADHESION_REFERENCE
+        creepage = np.abs(0.5 * (values[:, self._left] + values[:, self._right]).astype(np.float64)) / 100.0
+        self._limit, self._reference = self.update(self._limit, self._reference, adhesion - self._adhesion,
+                                                   creepage - self._creepage, creepage)
+        start = episode_mask(episode_start, batch)
+        self._limit[start], self._reference[start] = 1.0, 0.0
+        self._adhesion, self._creepage = adhesion, creepage
+        actions = self._action(self._limit)
+        return actions[0] if single else actions
+
+    def update(self, limit: np.ndarray, reference: np.ndarray, rise_adhesion: np.ndarray,
+               rise_creepage: np.ndarray, creepage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The next allowed share of the demand and reference tangent (B,) after a decision whose adhesion in use
+        and axle creepage rose by ``rise_adhesion`` and ``rise_creepage`` (-) to an axle creepage ``creepage``
+        (-): the rule of the module docstring."""
+        rising = rise_creepage > self.min_rise
+        tangent = rise_adhesion / np.where(rising, rise_creepage, 1.0)
+        reference = reference * math.exp(-self.decision_interval / self.memory)
+        knee = rising & ((rise_adhesion <= 0) | (tangent < self.share * reference))
+        reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
+        raised = np.minimum(1.0, limit + self.rate * self.decision_interval)
+        limit = np.where(creepage > self.runaway, self.cut * limit, np.where(knee, self.back * limit, raised))
+        return limit, reference
+
+    def settings(self) -> dict[str, Any]:
+        return {"share": self.share, "back": self.back, "rate": self.rate, "runaway": self.runaway, "cut": self.cut,
+                "memory": self.memory, "min_rise": self.min_rise, "decision_interval": self.decision_interval}

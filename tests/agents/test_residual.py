@@ -1,0 +1,125 @@
+"""agents/residual.py: PPO correcting the seeking rule's command decides as it did in training."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from agents import load_agent
+from agents.base import AgentError
+from agents.residual import RESIDUAL_SCALE, PPOSeeking, PPOSeekingBraking, SeekingResidual, residual_command
+from agents.seeking import SeekingWSP
+
+SHORT = {"episode_seconds": 1.0}
+
+
+def _tiny(cls):
+    hyper = dict(cls.defaults.hyperparameters)
+    hyper.update(n_steps=16, batch_size=32, n_epochs=1)
+    return replace(cls.defaults, timesteps=128, n_envs=4, eval_every=64, eval_episodes=2, hyperparameters=hyper,
+                   env_options={**cls.defaults.env_options, **SHORT})
+
+
+@pytest.fixture(scope="module")
+def trained():
+    return PPOSeeking.train(seed=0, config=_tiny(PPOSeeking))[0]
+
+
+def _native_stack(policy, rows=3, seed=11):
+    """Training's own stack, VecNormalize(VecFrameStack(SeekingResidual(VecMonitor(NativeVecEnv)))), with the
+    policy's frozen statistics."""
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
+
+    from wheelrail_env.envs.sb3_vec_env import NativeVecEnv
+    from wheelrail_env.envs.vector_env import TractionControlVectorEnv
+
+    native = TractionControlVectorEnv(rows, **policy.env_options)
+    wrapped = SeekingResidual(VecMonitor(NativeVecEnv(native, seed=seed)), SeekingWSP(native.feature_names))
+    env = VecNormalize(VecFrameStack(wrapped, policy.history), norm_obs=True, norm_reward=False, training=False)
+    env.obs_rms.mean, env.obs_rms.var = policy.obs_mean.astype(np.float64), policy.obs_var.astype(np.float64)
+    env.clip_obs, env.epsilon = policy.clip, policy.epsilon
+    return native, wrapped, env
+
+
+def test_the_command_is_the_rules_share_corrected_by_half_the_action():
+    np.testing.assert_allclose(residual_command(np.array([0.6, 0.6, 0.9, 0.1]), np.array([0.5, -1.0, 1.0, -3.0])),
+                               [0.6 + RESIDUAL_SCALE * 0.5, 0.1, 1.0, 0.0])
+
+
+def test_a_policy_answering_zero_commands_exactly_what_the_rule_does(trained, tmp_path):
+    trained.save(tmp_path / "zero")
+    policy = load_agent(tmp_path / "zero")
+    with torch.no_grad():
+        policy.policy.action_net.weight.zero_()
+        policy.policy.action_net.bias.zero_()
+    native, _, _ = _native_stack(policy)
+    rule = SeekingWSP(native.feature_names)
+    observation, _ = native.reset(seed=3)
+    for step in range(native.config.max_steps):
+        expected = rule.predict(observation, episode_start=np.full(3, step == 0))
+        action = policy.predict(observation, episode_start=np.full(3, step == 0))
+        np.testing.assert_allclose(action, expected, atol=1e-6)
+        observation, *_ = native.step(action)
+
+
+def test_deployed_it_decides_as_in_trainings_stack_across_episode_restarts(trained):
+    """Closed loop in training's stack, where the wrapper runs the rule and applies the correction; the
+    deployed policy, given the same observations without the rule's share, runs the rule itself and commands
+    the same multiplier, step for step."""
+    native, wrapped, env = _native_stack(trained)
+    normalised = env.reset()
+    starts = np.ones(3, dtype=bool)
+    commands, restarts = set(), 0
+    for _ in range(3 * native.config.max_steps):
+        actions, _ = trained.policy.predict(normalised, deterministic=True)
+        expected = 2.0 * residual_command(wrapped._share, actions) - 1.0
+        observed = env.get_original_obs()[:, -trained.n_inputs:-1]  # the newest observation, without the share
+        np.testing.assert_allclose(trained.predict(observed, episode_start=starts).reshape(-1), expected, atol=1e-6)
+        commands.update(np.round(expected, 3).tolist())
+        normalised, _, starts, _ = env.step(actions)
+        restarts += int(starts.sum())
+    assert len(commands) > 3 and restarts >= 6, "the loop must vary its commands and restart episodes"
+
+
+def test_the_training_observation_ends_with_the_rules_share(trained):
+    native, wrapped, _ = _native_stack(trained)
+    assert wrapped.observation_space.shape == (len(native.feature_names) + 1,)
+    assert wrapped.observation_space.low[-1] == 0.0 and wrapped.observation_space.high[-1] == 1.0
+    observations = wrapped.reset()
+    assert np.all(observations[:, -1] == 1.0)  # the rule allows the whole demand at an episode's start
+    for _ in range(native.config.max_steps):
+        wrapped.step_async(np.zeros((3, 1), dtype=np.float32))
+        observations, _, dones, infos = wrapped.step_wait()
+        if dones.any():
+            row = int(np.flatnonzero(dones)[0])
+            assert infos[row]["terminal_observation"].shape == (len(native.feature_names) + 1,)
+            return
+    pytest.fail("no episode ended")
+
+
+def test_it_round_trips_through_its_folder_with_its_rule(trained, tmp_path):
+    trained.save(tmp_path / "residual")
+    loaded = load_agent(tmp_path / "residual")
+    assert type(loaded) is PPOSeeking and loaded.rule.settings() == trained.rule.settings()
+    observations = np.random.default_rng(0).uniform(0, 1, (3, trained.n_features)).astype(np.float32)
+    np.testing.assert_array_equal(loaded.predict(observations, episode_start=True),
+                                  trained.predict(observations, episode_start=True))
+
+
+@pytest.mark.parametrize("base", [{"share": 2.0}, {"unknown": 1.0}, [0.35]])
+def test_a_tampered_rule_is_refused_on_load(trained, tmp_path, base):
+    folder = trained.save(tmp_path / "residual")
+    record = json.loads((folder / "agent.json").read_text())
+    record["settings"]["base"] = base
+    (folder / "agent.json").write_text(json.dumps(record))
+    with pytest.raises(AgentError):
+        load_agent(folder)
+
+
+def test_the_braking_residual_brakes():
+    assert PPOSeekingBraking.defaults.env_options["mode"] == "braking"
+    assert PPOSeekingBraking.env_id == "WheelRail/BrakingControl-v0"

@@ -1,0 +1,116 @@
+"""agents/seeking.py: the adhesion-seeking protection on the measured torque-creepage tangent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents import load_agent
+from agents.base import AgentError
+from agents.evaluation import run_traction, traction_metrics
+from agents.seeking import SeekingWSP
+from agents.training import build_baseline
+from wheelrail_env.envs.config import ADHESION_REFERENCE, make_config
+from wheelrail_env.envs.observation import observation_names
+
+NAMES = observation_names(make_config(), drive=True)
+
+
+def _observation(adhesion: float, creepage: float, sign: float = 1.0, offset: float = 0.0) -> np.ndarray:
+    """One observation whose drive applies ``adhesion`` (-) at axle creepage ``creepage`` (-); ``sign`` -1
+    brakes; ``offset`` is a speed-reference error, added to both wheels' measured creepage (-)."""
+    observation = np.zeros((1, len(NAMES)), dtype=np.float32)
+    observation[0, NAMES.index("torque_ratio")] = sign * adhesion / ADHESION_REFERENCE
+    for name in ("creepage_left_percent", "creepage_right_percent"):
+        observation[0, NAMES.index(name)] = 100.0 * (sign * creepage + offset)
+    observation[0, NAMES.index("demand_ratio")] = sign * 0.8
+    return observation
+
+
+def _limits(agent: SeekingWSP, points: list[tuple[float, float]], **kwargs: float) -> np.ndarray:
+    """The allowed share of the demand after each (adhesion, creepage) decision, from an episode's start."""
+    shares = [(float(agent.predict(_observation(a, s, **kwargs), episode_start=i == 0).reshape(-1)[0]) + 1) / 2
+              for i, (a, s) in enumerate(points)]
+    return np.array(shares)
+
+
+def test_it_reaches_for_more_while_more_torque_buys_more_force():
+    agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=0.5, decision_interval=0.1)
+    # tangent 20, then 1 (the knee: a step back), then 20 again: more torque buys more force, so reach by
+    # 0.5/s x 0.1 s
+    limits = _limits(agent, [(0.00, 0.000), (0.02, 0.001), (0.021, 0.002), (0.041, 0.003)])
+    np.testing.assert_allclose(limits, [1.0, 1.0, 0.9, 0.95], rtol=1e-6)
+
+
+def test_it_steps_back_where_the_tangent_collapses():
+    agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=1.0)
+    # tangent 20 on the way up, then 2 (a tenth of the rail's own): the knee
+    limits = _limits(agent, [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003)])
+    np.testing.assert_allclose(limits[-1], 0.9, rtol=1e-6)
+
+
+def test_it_steps_back_where_the_creepage_rises_and_the_torque_does_not():
+    agent = SeekingWSP(NAMES, back=0.8)
+    limits = _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
+    np.testing.assert_allclose(limits[-1], 0.8, rtol=1e-6)
+
+
+def test_the_same_rule_holds_on_a_curve_scaled_in_either_axis():
+    """A tangent judged against the rail's own: a curve of half the grip at twice the creepage gives the
+    same commands (no slope in the settings)."""
+    creepage = np.linspace(0.0, 0.01, 12)
+    adhesion = 0.3 * np.tanh(creepage / 0.004)  # a knee near 0.6 %
+    first = _limits(SeekingWSP(NAMES), list(zip(adhesion, creepage)))
+    scaled = _limits(SeekingWSP(NAMES), list(zip(0.5 * adhesion, 2.0 * creepage)))
+    np.testing.assert_allclose(first, scaled, rtol=1e-6)
+    assert first.min() < 1.0  # the knee was found
+
+
+def test_a_speed_reference_error_drops_out():
+    points = [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003), (0.043, 0.004)]
+    np.testing.assert_allclose(_limits(SeekingWSP(NAMES), points),
+                               _limits(SeekingWSP(NAMES), points, offset=0.004), rtol=1e-5)
+
+
+def test_it_cuts_a_runaway_and_protects_in_braking_as_in_traction():
+    points = [(0.02, 0.002), (0.03, 0.01), (0.031, 0.06)]
+    traction = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), points)
+    braking = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), points, sign=-1.0)
+    np.testing.assert_array_equal(traction, braking)
+    assert traction[-1] <= 0.5 * traction[-2] + 1e-6
+
+
+def test_it_forgets_at_an_episode_start():
+    agent = SeekingWSP(NAMES, back=0.8)
+    _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
+    assert (agent.predict(_observation(0.05, 0.006), episode_start=True)[0] + 1) / 2 == 1.0
+
+
+def test_it_holds_more_of_a_soft_rail_than_the_conventional_rule():
+    """On one training rail whose peak lies at 5-7 % creepage (Polach's wet curve, past the conventional
+    rule's 3 % cut), under a high demand, the seeker delivers more of what the rail allows."""
+    config = make_config(train_conditions=("polach-wet",), demand_mix=(0.0, 0.0, 1.0))
+    names = observation_names(config, drive=True)
+    reactive = traction_metrics(run_traction(build_baseline("reactive-wsp"), 4, 1_000_000, config), config)
+    seeking = traction_metrics(run_traction(SeekingWSP(names), 4, 1_000_000, config), config)
+    assert seeking["utilisation"] > reactive["utilisation"] + 0.02
+
+
+def test_it_round_trips_through_a_folder(tmp_path):
+    agent = build_baseline("seeking-wsp", {"decision_interval": 0.05})
+    assert agent.decision_interval == 0.05
+    agent.save(tmp_path / "seeking")
+    loaded = load_agent(tmp_path / "seeking")
+    assert type(loaded) is SeekingWSP and loaded.settings() == agent.settings()
+
+
+@pytest.mark.parametrize("settings", [{"share": 1.0}, {"back": 0.0}, {"cut": 1.0}, {"rate": 0.0},
+                                      {"runaway": float("nan")}, {"memory": -1.0}, {"min_rise": True}])
+def test_impossible_settings_are_refused(settings):
+    with pytest.raises(AgentError, match="seeking protection"):
+        SeekingWSP(NAMES, **settings)
+
+
+def test_it_needs_the_drive_torque():
+    with pytest.raises(AgentError, match="torque_ratio"):
+        SeekingWSP(tuple(n for n in NAMES if n != "torque_ratio"))
