@@ -53,7 +53,8 @@ def _redrawn(agent):
     return agent
 
 
-LEARNED = [name for name in sorted(EXPECTED) if name in ("classifier", "ppo", "dqn", "ppo-wsp")]
+LEARNED = [name for name in sorted(EXPECTED) if name in ("classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-seeking",
+                                                         "ppo-wsp-braking-seeking")]
 
 
 @pytest.mark.parametrize("name", LEARNED)
