@@ -26,6 +26,7 @@ in agent.json (``"base"``) and checked on load like every other setting.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, ClassVar, Mapping
 
 import numpy as np
@@ -37,7 +38,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from wheelrail_env.envs.config import make_config
 
-from .base import AgentError
+from .base import AGENT_FILE, Agent, AgentError
 from .braking import PPOBraking
 from .policies import PPOTraction, _feature_names
 from .seeking import SeekingWSP
@@ -116,7 +117,24 @@ class ResidualPolicy(PPOTraction):
         if base is not None and not isinstance(base, dict):
             raise AgentError(f"{self.kind}: its base rule's settings must be an object, got {base!r}")
         self.rule = base_rule(self.feature_names, self.env_options, base)
+        interval = make_config(**self.env_options).decision_interval
+        if self.rule.decision_interval != interval:
+            raise AgentError(f"{self.kind}: its base rule decides every {self.rule.decision_interval} s, but it was "
+                             f"trained deciding every {interval} s")
         self._share = np.ones(0)
+
+    @property
+    def required_env_options(self) -> dict[str, Any]:
+        """The wheelset model it learned on, and the decision interval its rule's rates assume."""
+        return {**super().required_env_options, **self.rule.required_env_options}
+
+    @classmethod
+    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
+                     files: Mapping[str, bytes]) -> "Agent":
+        if not isinstance(settings.get("base"), dict):  # saved always: a missing rule is not today's default
+            raise AgentError(f"{folder / AGENT_FILE}: a {cls.kind} agent's settings must hold its base rule's "
+                             "settings (\"base\")")
+        return super()._from_record(folder, feature_names, settings, files)
 
     @classmethod
     def wrap_env(cls, env: VecEnv, env_options: dict[str, Any]) -> VecEnv:

@@ -30,8 +30,12 @@ share ``L`` of the demand (1 at an episode's start):
 
 Why a tangent relative to the rail's own, and not a tangent in adhesion per creepage: an absolute threshold
 would carry a slope in the settings, and initial slopes run from about 6 (a soft third-body layer) to Kalker's
-202 (dry, this contact); ``share x k`` is the same rule on every curve of the same shape scaled in either axis.
-Tangents are differences, so the speed reference's error (a creepage offset up to 0.5 %) drops out.
+202 (dry, this contact); ``share x k`` is the same rule on every curve of the same shape scaled in either axis,
+as long as the creepage steps stay above ``min_rise`` and the creepage below ``runaway`` (both are creepages).
+Tangents are differences, so the speed reference's error (a creepage offset up to 0.5 %) drops out where the
+measured creepage keeps its sign. It does not where the offset is against the creepage: the rule differences
+creepage magnitudes, so below the offset a rising creepage reads as falling and the knee is found late (a
+known defect, tested as such; the shipped settings and ppo-wsp-seeking were chosen and trained with it).
 
 It reads magnitudes only, so it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
@@ -73,6 +77,13 @@ SEEK_MEMORY = 3.0
 SEEK_MIN_RISE = 0.0005
 
 
+def _finite(value: int | float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer too large for a float, from a JSON file
+        return False
+
+
 class SeekingWSP(_Rule):
     """Adhesion-seeking protection on the measured torque-creepage tangent (see the module docstring)."""
 
@@ -87,7 +98,7 @@ class SeekingWSP(_Rule):
         values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
                   "min_rise": min_rise, "decision_interval": decision_interval}
         for name, value in values.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
                 raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
         if not (0 < share < 1 and 0 < back < 1 and 0 <= cut < 1 and rate > 0 and runaway > 0 and memory > 0
                 and min_rise > 0 and decision_interval > 0):
@@ -111,13 +122,14 @@ class SeekingWSP(_Rule):
                 info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         values, single = as_batch(observation, self.n_features)
         batch = len(values)
-        if self._limit.shape != (batch,):
+        start = episode_mask(episode_start, batch)
+        if self._limit.shape != (batch,):  # another batch: every row starts afresh
             self._reset(batch)
+            start = np.ones(batch, dtype=bool)
         adhesion = np.abs(values[:, self._torque].astype(np.float64)) * ADHESION_REFERENCE
         creepage = np.abs(0.5 * (values[:, self._left] + values[:, self._right]).astype(np.float64)) / 100.0
         self._limit, self._reference = self.update(self._limit, self._reference, adhesion - self._adhesion,
                                                    creepage - self._creepage, creepage)
-        start = episode_mask(episode_start, batch)
         self._limit[start], self._reference[start] = 1.0, 0.0
         self._adhesion, self._creepage = adhesion, creepage
         actions = self._action(self._limit)

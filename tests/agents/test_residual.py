@@ -24,12 +24,12 @@ def _tiny(cls):
                    env_options={**cls.defaults.env_options, **SHORT})
 
 
-@pytest.fixture(scope="module")
-def trained():
-    return PPOSeeking.train(seed=0, config=_tiny(PPOSeeking))[0]
+@pytest.fixture(scope="module", params=[PPOSeeking, PPOSeekingBraking], ids=lambda c: c.kind)
+def trained(request):
+    return request.param.train(seed=0, config=_tiny(request.param))[0]
 
 
-def _native_stack(policy, rows=3, seed=11):
+def _native_stack(policy, rows=3, seed=11, **options):
     """Training's own stack, VecNormalize(VecFrameStack(SeekingResidual(VecMonitor(NativeVecEnv)))), with the
     policy's frozen statistics."""
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
@@ -37,7 +37,7 @@ def _native_stack(policy, rows=3, seed=11):
     from wheelrail_env.envs.sb3_vec_env import NativeVecEnv
     from wheelrail_env.envs.vector_env import TractionControlVectorEnv
 
-    native = TractionControlVectorEnv(rows, **policy.env_options)
+    native = TractionControlVectorEnv(rows, **{**policy.env_options, **options})  # braking: mode="braking" there
     wrapped = SeekingResidual(VecMonitor(NativeVecEnv(native, seed=seed)), SeekingWSP(native.feature_names))
     env = VecNormalize(VecFrameStack(wrapped, policy.history), norm_obs=True, norm_reward=False, training=False)
     env.obs_rms.mean, env.obs_rms.var = policy.obs_mean.astype(np.float64), policy.obs_var.astype(np.float64)
@@ -86,40 +86,69 @@ def test_deployed_it_decides_as_in_trainings_stack_across_episode_restarts(train
 
 
 def test_the_training_observation_ends_with_the_rules_share(trained):
-    native, wrapped, _ = _native_stack(trained)
+    native, wrapped, _ = _native_stack(trained, demand_mix=(0.0, 0.0, 1.0), high_demand=(0.4, 0.45))
     assert wrapped.observation_space.shape == (len(native.feature_names) + 1,)
     assert wrapped.observation_space.low[-1] == 0.0 and wrapped.observation_space.high[-1] == 1.0
+    rule = SeekingWSP(native.feature_names)  # run beside the wrapper's on the same observations
     observations = wrapped.reset()
-    assert np.all(observations[:, -1] == 1.0)  # the rule allows the whole demand at an episode's start
-    for _ in range(native.config.max_steps):
-        wrapped.step_async(np.zeros((3, 1), dtype=np.float32))
+    expected = (rule.predict(observations[:, :-1], episode_start=np.ones(3, dtype=bool)) + 1) / 2
+    np.testing.assert_allclose(observations[:, -1], expected.reshape(-1), atol=1e-6)
+    rng = np.random.default_rng(0)
+    shares, ended = set(), False
+    for _ in range(3 * native.config.max_steps):
+        wrapped.step_async(rng.uniform(-1, 1, (3, 1)).astype(np.float32))
         observations, _, dones, infos = wrapped.step_wait()
-        if dones.any():
-            row = int(np.flatnonzero(dones)[0])
+        expected = (rule.predict(observations[:, :-1], episode_start=dones) + 1) / 2
+        np.testing.assert_allclose(observations[:, -1], expected.reshape(-1), atol=1e-6)
+        shares.update(np.round(observations[:, -1], 3).tolist())
+        for row in np.flatnonzero(dones):
             assert infos[row]["terminal_observation"].shape == (len(native.feature_names) + 1,)
-            return
-    pytest.fail("no episode ended")
+            ended = True
+    assert ended and len(shares) > 2, "the rule must move its share and an episode must end"
 
 
 def test_it_round_trips_through_its_folder_with_its_rule(trained, tmp_path):
     trained.save(tmp_path / "residual")
     loaded = load_agent(tmp_path / "residual")
-    assert type(loaded) is PPOSeeking and loaded.rule.settings() == trained.rule.settings()
+    assert type(loaded) is type(trained) and loaded.rule.settings() == trained.rule.settings()
     observations = np.random.default_rng(0).uniform(0, 1, (3, trained.n_features)).astype(np.float32)
     np.testing.assert_array_equal(loaded.predict(observations, episode_start=True),
                                   trained.predict(observations, episode_start=True))
 
 
-@pytest.mark.parametrize("base", [{"share": 2.0}, {"unknown": 1.0}, [0.35]])
+@pytest.mark.parametrize("base", [{"share": 2.0}, {"unknown": 1.0}, [0.35], None, {"decision_interval": 0.05},
+                                  {"memory": "1" + "0" * 400}])
 def test_a_tampered_rule_is_refused_on_load(trained, tmp_path, base):
     folder = trained.save(tmp_path / "residual")
-    record = json.loads((folder / "agent.json").read_text())
-    record["settings"]["base"] = base
-    (folder / "agent.json").write_text(json.dumps(record))
+    text = json.dumps({**json.loads((folder / "agent.json").read_text())})
+    record = json.loads(text)
+    if isinstance(base, dict) and "memory" in base:  # an integer too large for a float, as JSON can hold it
+        record["settings"]["base"] = {**record["settings"]["base"], "memory": 0}
+        text = json.dumps(record).replace('"memory": 0', '"memory": ' + base["memory"])
+    else:
+        record["settings"]["base"] = base
+        text = json.dumps(record)
+    (folder / "agent.json").write_text(text)
     with pytest.raises(AgentError):
         load_agent(folder)
 
 
-def test_the_braking_residual_brakes():
-    assert PPOSeekingBraking.defaults.env_options["mode"] == "braking"
-    assert PPOSeekingBraking.env_id == "WheelRail/BrakingControl-v0"
+def test_a_saved_rule_without_its_settings_is_refused(trained, tmp_path):
+    folder = trained.save(tmp_path / "residual")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["base"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    with pytest.raises(AgentError, match="base"):
+        load_agent(folder)
+
+
+def test_it_asks_for_the_decision_interval_of_its_rule(trained):
+    assert trained.required_env_options["decision_interval"] == trained.rule.decision_interval == 0.1
+
+
+def test_each_residual_trains_and_decides_in_its_mode(trained):
+    mode = "braking" if type(trained) is PPOSeekingBraking else "traction"
+    assert trained.env_options.get("mode", "traction") == mode
+    assert trained.env_id == ("WheelRail/BrakingControl-v0" if mode == "braking" else "WheelRail/TractionControl-v0")
+    native, _, _ = _native_stack(trained)
+    assert native.config.mode == mode

@@ -66,10 +66,18 @@ def test_the_same_rule_holds_on_a_curve_scaled_in_either_axis():
     assert first.min() < 1.0  # the knee was found
 
 
-def test_a_speed_reference_error_drops_out():
+def test_a_speed_reference_error_along_the_creepage_drops_out():
     points = [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003), (0.043, 0.004)]
     np.testing.assert_allclose(_limits(SeekingWSP(NAMES), points),
                                _limits(SeekingWSP(NAMES), points, offset=0.004), rtol=1e-5)
+
+
+@pytest.mark.xfail(strict=True, reason="known defect (agents/seeking.py docstring): the rule differences creepage "
+                                       "magnitudes, so an offset against the creepage folds it through zero")
+def test_a_speed_reference_error_against_the_creepage_drops_out():
+    points = [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003), (0.043, 0.004)]
+    np.testing.assert_allclose(_limits(SeekingWSP(NAMES), points),
+                               _limits(SeekingWSP(NAMES), points, offset=-0.004), rtol=1e-5)
 
 
 def test_it_cuts_a_runaway_and_protects_in_braking_as_in_traction():
@@ -78,6 +86,24 @@ def test_it_cuts_a_runaway_and_protects_in_braking_as_in_traction():
     braking = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), points, sign=-1.0)
     np.testing.assert_array_equal(traction, braking)
     assert traction[-1] <= 0.5 * traction[-2] + 1e-6
+
+
+def test_a_new_batch_size_starts_every_row_afresh():
+    agent = SeekingWSP(NAMES)
+    _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
+    observations = np.concatenate([_observation(0.10, 0.002), _observation(0.10, 0.002)])
+    agent.predict(observations)  # two rows: no episode start given, but a new batch
+    np.testing.assert_array_equal(agent._reference, [0.0, 0.0])  # no tangent from the origin
+    np.testing.assert_array_equal(agent._limit, [1.0, 1.0])
+
+
+def test_a_setting_too_large_for_a_float_is_refused_on_load(tmp_path):
+    folder = SeekingWSP(NAMES).save(tmp_path / "seeking")
+    text = (folder / "agent.json").read_text().replace('"memory": 3.0', '"memory": 1' + "0" * 400)
+    assert '"memory": 1000' in text
+    (folder / "agent.json").write_text(text)
+    with pytest.raises(AgentError, match="memory"):
+        load_agent(folder)
 
 
 def test_it_forgets_at_an_episode_start():
