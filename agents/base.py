@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 from abc import ABC, abstractmethod
 from pathlib import Path
@@ -308,6 +309,17 @@ def read_model_files(folder: Path, record: Mapping[str, Any], expected: tuple[st
                              "was changed or replaced after the agent was saved; it is not loaded")
         contents[name] = content
     return contents
+
+
+def finite_number(value: Any) -> bool:
+    """Whether ``value`` is what a numeric setting read from JSON must be: an int or a float (not a bool) that
+    is finite as a float (an integer too large for one, which JSON can hold, is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def check_finite(name: str, values: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:

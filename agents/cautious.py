@@ -29,13 +29,12 @@ agent with it (saved as JSON, evaluated by ``evaluate.py --stability FILE`` as `
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
-from .base import AgentError
+from .base import AgentError, finite_number
 from .data import Episodes
 from .observability import region_figures
 
@@ -63,8 +62,7 @@ class RiskRule:
 
     def __post_init__(self) -> None:
         value = self.risk
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                or not 0.0 < value < 1.0:
+        if not finite_number(value) or not 0.0 < value < 1.0:
             raise AgentError(f"RiskRule.risk must be a number in (0, 1), got {value!r}")
         object.__setattr__(self, "risk", float(value))
 

@@ -27,14 +27,13 @@ checked files is read. The guard's setting is chosen on training-condition valid
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch, episode_mask
+from .base import INNER_FOLDER, Agent, AgentError, Wrapper, as_batch, episode_mask, finite_number
 from .wsp import cut_and_reapply
 
 #: Thresholds benchmarks/slip_guard.py chooses among, measured wheel creepage, -: from the conventional
@@ -59,7 +58,7 @@ class SlipGuard:
     def __post_init__(self) -> None:
         for name in ("threshold", "cut", "recovery", "decision_interval"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
+            if not finite_number(value):
                 raise AgentError(f"a slip guard's {name} must be a finite number, got {value!r}")
         if not (self.threshold > 0 and 0 <= self.cut < 1 and self.recovery > 0 and self.decision_interval > 0):
             raise AgentError("a slip guard needs threshold > 0, 0 <= cut < 1, recovery > 0 and decision_interval > "
@@ -76,12 +75,6 @@ class SlipGuard:
             raise AgentError(f"a slip guard is a JSON object with exactly the keys {', '.join(fields)}; got {spec!r}")
         return cls(**spec)
 
-
-def _finite(value: int | float) -> bool:
-    try:
-        return math.isfinite(value)
-    except OverflowError:  # an integer too large for a float, from a JSON file
-        return False
 
 
 def wheel_creepage(observations: np.ndarray, feature_names: tuple[str, ...]) -> np.ndarray:

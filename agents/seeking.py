@@ -55,7 +55,7 @@ import numpy as np
 
 from wheelrail_env.envs.config import ADHESION_REFERENCE
 
-from .base import AgentError, as_batch, episode_mask
+from .base import AgentError, as_batch, episode_mask, finite_number
 from .wsp import _Rule
 
 #: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` on 256
@@ -77,12 +77,6 @@ SEEK_MEMORY = 3.0
 SEEK_MIN_RISE = 0.0005
 
 
-def _finite(value: int | float) -> bool:
-    try:
-        return math.isfinite(value)
-    except OverflowError:  # an integer too large for a float, from a JSON file
-        return False
-
 
 class SeekingWSP(_Rule):
     """Adhesion-seeking protection on the measured torque-creepage tangent (see the module docstring)."""
@@ -98,7 +92,7 @@ class SeekingWSP(_Rule):
         values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
                   "min_rise": min_rise, "decision_interval": decision_interval}
         for name, value in values.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
+            if not finite_number(value):
                 raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
         if not (0 < share < 1 and 0 < back < 1 and 0 <= cut < 1 and rate > 0 and runaway > 0 and memory > 0
                 and min_rise > 0 and decision_interval > 0):
