@@ -96,12 +96,15 @@ def low_adhesion_curves(config: EnvConfig, speed: float = START_SPEED,
 
 def stopping_config(curve: CreepCurve, base: EnvConfig | None = None, speed: float = START_SPEED,
                     stop_speed: float = STOP_SPEED, demand: float = BRAKE_DEMAND,
-                    seconds: float | None = None) -> EnvConfig:
-    """``base`` (held-out split) as a stopping test on ``curve`` alone: braking, from ``speed`` to
-    ``stop_speed`` (m/s), one constant demand ``demand`` (adhesion) for the whole run, ``seconds`` long
-    (default: TIME_LIMIT_FACTOR x the ideal's time, at least 10 s). The curve goes in as the only held-out
-    condition: pass a held-out curve (a training one is refused by the config, as everywhere)."""
+                    seconds: float | None = None, split: str = "heldout") -> EnvConfig:
+    """``base`` as a stopping test on ``curve`` alone: braking, from ``speed`` to ``stop_speed`` (m/s), one
+    constant demand ``demand`` (adhesion) for the whole run, ``seconds`` long (default: TIME_LIMIT_FACTOR x the
+    ideal's time, at least 10 s). With ``split`` "heldout" the curve goes in as the only held-out condition: pass
+    a held-out curve (a training one is refused by the config, as everywhere). With ``split`` "train" it goes in
+    as the only training condition (validation on a training rail; a held-out curve is refused)."""
     base = make_config(base)
+    if split not in ("heldout", "train"):
+        raise StoppingError(f"a stopping test runs on split 'heldout' or 'train', got {split!r}")
     if not 0 < stop_speed < speed:
         raise StoppingError(f"a stopping test needs 0 < stop_speed < speed, got {stop_speed} and {speed}")
     if seconds is None:
@@ -109,7 +112,8 @@ def stopping_config(curve: CreepCurve, base: EnvConfig | None = None, speed: flo
         _, ideal_seconds = ideal_stopping(curve, params, speed, stop_speed, demand, base.demand_rate,
                                           base.control_interval)
         seconds = max(10.0, math.ceil(TIME_LIMIT_FACTOR * ideal_seconds))
-    return make_config(base, mode="braking", split="heldout", heldout_conditions=(curve,),
+    conditions = {"heldout_conditions" if split == "heldout" else "train_conditions": (curve,)}
+    return make_config(base, mode="braking", split=split, **conditions,
                        speed_range=(speed, speed), min_speed=stop_speed, demand_mix=(0.0, 0.0, 1.0),
                        high_demand=(demand, demand), demand_phase_seconds=(seconds + 1.0, seconds + 1.0),
                        episode_seconds=float(seconds))
@@ -171,8 +175,10 @@ def stopping_extension(distance: np.ndarray | float, ideal: np.ndarray | float) 
 
 def run_stopping(agent: Agent, curves: tuple[CreepCurve, ...], episodes: int, seed: int,
                  base: EnvConfig | None = None, speed: float = START_SPEED, stop_speed: float = STOP_SPEED,
-                 demand: float = BRAKE_DEMAND, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """The stopping test of ``agent`` on each curve (``episodes`` runs each, seeds ``seed + i``: tracks,
+                 demand: float = BRAKE_DEMAND, progress: Callable[[int], None] | None = None,
+                 split: str = "heldout") -> dict[str, Any]:
+    """The stopping test of ``agent`` on each curve (:func:`stopping_config` on ``split``; ``episodes`` runs
+    each, seeds ``seed + i``: tracks,
     sensors and speed-reference errors differ, the rail does not), JSON-ready: per curve its peak, the ideal
     distance and time, the mean distance, ``stopped_share``, the mean ``stopping_distance_extension`` over the
     runs that stopped (None if none did) and its largest, ``slide_events``; and over all curves the mean
@@ -180,7 +186,7 @@ def run_stopping(agent: Agent, curves: tuple[CreepCurve, ...], episodes: int, se
     base = make_config(base)
     per_curve, extensions, stops, slides, runs = {}, [], 0, 0, 0
     for curve in curves:
-        config = stopping_config(curve, base, speed, stop_speed, demand)
+        config = stopping_config(curve, base, speed, stop_speed, demand, split=split)
         ideal, ideal_seconds = ideal_stopping(curve, config.plant_params, speed, stop_speed, demand,
                                               config.demand_rate, config.control_interval)
         run = run_traction(agent, episodes, seed, config, progress=progress)

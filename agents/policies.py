@@ -238,7 +238,7 @@ class SB3Policy(Agent):
         # stable-baselines3 declares obs_rms as the dict of a Dict observation space; a Box space's is one
         # RunningMeanStd (its own assignment carries a type: ignore)
         statistics = cast(RunningMeanStd, env.obs_rms)
-        names = _feature_names(cls.env_id, config.env_options)
+        names = env_feature_names(cls.env_id, config.env_options)
         observed = tuple(name for name in names if not name.startswith(PREVIOUS_PREFIX))  # the rest are fed back
         policy = cls(observed, model, config.history, statistics.mean, statistics.var, env.clip_obs, env.epsilon,
                      config.env_options, feedback=len(names) - len(observed))
@@ -507,7 +507,7 @@ def _native(env_id: str, n_envs: int, options: dict[str, Any]) -> WheelRailVecto
     return env
 
 
-def _feature_names(env_id: str, options: dict[str, Any]) -> tuple[str, ...]:
+def env_feature_names(env_id: str, options: dict[str, Any]) -> tuple[str, ...]:
     return _native(env_id, 1, options).feature_names
 
 

@@ -26,6 +26,7 @@ in agent.json (``"base"``) and checked on load like every other setting.
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
 
@@ -40,8 +41,8 @@ from wheelrail_env.envs.config import make_config
 
 from .base import AGENT_FILE, Agent, AgentError
 from .braking import PPOBraking
-from .policies import PPOTraction, _feature_names
-from .seeking import SeekingWSP
+from .policies import PPOTraction, env_feature_names
+from .seeking import SAVED_WITHOUT_PIVOT, SeekingWSP
 
 #: Largest correction of the rule's share of the demand the policy can make, -: half the demand either way.
 RESIDUAL_SCALE = 0.5
@@ -61,9 +62,10 @@ def rule_share(rule: SeekingWSP, observations: np.ndarray, start: np.ndarray) ->
 
 def base_rule(feature_names: tuple[str, ...], env_options: Mapping[str, Any],
               settings: Mapping[str, Any] | None = None) -> SeekingWSP:
-    """The seeking rule a residual policy corrects: ``settings`` (None: agents/seeking.py's chosen ones) at the
-    decision interval of ``env_options``."""
-    settings = dict(settings or {})
+    """The seeking rule a residual policy corrects: ``settings`` (None: agents/seeking.py's chosen ones; saved
+    without a pivot: SAVED_WITHOUT_PIVOT, the reach it was trained with) at the decision interval of
+    ``env_options``."""
+    settings = {} if settings is None else {"pivot": SAVED_WITHOUT_PIVOT, **settings}
     settings.setdefault("decision_interval", make_config(**env_options).decision_interval)
     return SeekingWSP(feature_names, **settings)
 
@@ -95,11 +97,15 @@ class SeekingResidual(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         observations, rewards, dones, infos = self.venv.step_wait()
-        for row in np.flatnonzero(dones):  # the frame stack reads the last observation of an ended episode
-            terminal = infos[row].get("terminal_observation")
-            if terminal is not None:
-                infos[row]["terminal_observation"] = np.append(terminal, self._share[row]).astype(np.float32)
         observations = np.asarray(observations)
+        ended = [row for row in np.flatnonzero(dones) if infos[row].get("terminal_observation") is not None]
+        if ended:  # the frame stack reads the last observation of an ended episode: give it that decision's share
+            last = observations.copy()
+            for row in ended:
+                last[row] = infos[row]["terminal_observation"]
+            shares = rule_share(copy.deepcopy(self.rule), last, np.zeros(self.num_envs, dtype=bool))
+            for row in ended:
+                infos[row]["terminal_observation"] = np.append(last[row], shares[row]).astype(np.float32)
         self._share = rule_share(self.rule, observations, np.asarray(dones, dtype=bool))
         return self._with_share(observations), rewards, dones, infos
 
@@ -138,7 +144,7 @@ class ResidualPolicy(PPOTraction):
 
     @classmethod
     def wrap_env(cls, env: VecEnv, env_options: dict[str, Any]) -> VecEnv:
-        return SeekingResidual(env, base_rule(_feature_names(cls.env_id, env_options), env_options))
+        return SeekingResidual(env, base_rule(env_feature_names(cls.env_id, env_options), env_options))
 
     def _with_extra_inputs(self, inputs: np.ndarray, observation: np.ndarray, start: np.ndarray) -> np.ndarray:
         self._share = rule_share(self.rule, observation, start)

@@ -13,31 +13,42 @@ more force the wheel is on the rising side, and where the slope collapses it is 
 
 :class:`SeekingWSP` does that once a decision interval (0.1 s) on two measured quantities:
 
-* the adhesion in use ``a = |torque_ratio| x ADHESION_REFERENCE`` (torque / (2 N r_o), what the drive applies;
+* the adhesion in use ``a = d x torque_ratio x ADHESION_REFERENCE`` (torque / (2 N r_o), what the drive applies;
   in the quasi-steady state of a 0.1 s interval it equals the creep force, the wheel's inertia aside);
-* the axle creepage ``s``, the mean of the two wheels' measured creepages (``creepage_*_percent``, against
-  the speed reference, as ReactiveWSP reads it).
+* the axle creepage ``s = d x`` the mean of the two wheels' measured creepages (``creepage_*_percent``, against
+  the speed reference, as ReactiveWSP reads them),
+
+both signed in the demand's direction ``d = sign(demand_ratio)`` (+1 in traction, -1 in braking; where the
+demand is zero, the last nonzero direction, +1 at an episode's start).
 
 Between two decisions where the creepage rose by more than ``min_rise`` it forms the measured tangent
 ``da / ds`` of the torque-creepage curve, and keeps a reference tangent ``k``: the largest tangent measured
 recently (forgotten with time constant ``memory`` seconds, so a new rail sets its own). Then, for the allowed
 share ``L`` of the demand (1 at an episode's start):
 
-* the axle creepage above ``runaway`` (the wheel runs away past any peak): ``L <- cut x L``;
+* the axle creepage above ``runaway`` (the wheel runs away past any peak): ``L <- max(FLOOR, cut x L)``;
 * else, the knee (the creepage rose and the torque did not, or the tangent fell below ``share x k``):
-  ``L <- back x L``, a small step back below the knee;
-* else ``L <- min(1, L + rate x decision_interval)``: reach for more.
+  ``L <- max(FLOOR, back x L)``, a small step back below the knee;
+* else ``L <- min(1, L + rate x decision_interval x max(L, pivot))``: reach for more, in proportion to what it
+  holds above the ``pivot`` share, by a fixed step below it (a pivot of 1 is a fixed step everywhere).
 
 Why a tangent relative to the rail's own, and not a tangent in adhesion per creepage: an absolute threshold
 would carry a slope in the settings, and initial slopes run from about 6 (a soft third-body layer) to Kalker's
 202 (dry, this contact); ``share x k`` is the same rule on every curve of the same shape scaled in either axis,
 as long as the creepage steps stay above ``min_rise`` and the creepage below ``runaway`` (both are creepages).
-Tangents are differences, so the speed reference's error (a creepage offset up to 0.5 %) drops out where the
-measured creepage keeps its sign. It does not where the offset is against the creepage: the rule differences
-creepage magnitudes, so below the offset a rising creepage reads as falling and the knee is found late (a
-known defect, tested as such; the shipped settings and ppo-wsp-seeking were chosen and trained with it).
+Tangents are differences of signed creepages, so the speed reference's error (a creepage offset up to 0.5 %)
+drops out on either side of zero; only the runaway test reads the offset, as ReactiveWSP's threshold does.
 
-It reads magnitudes only, so it protects in braking as in traction. It knows nothing about the rail but what
+Why the reach is proportional: the share a rail allows runs from 1 down to a tenth of the demand (a brake of
+0.15 on a rail of 0.02), and a fixed step of the demand crosses a low knee in one decision after a cut. With a
+fixed step of 0.2 of the demand a decision (stop 24's settings), braking from 20 m/s to 5 m/s slid in 6 of 16
+validation stopping runs on low-adhesion training rails (held out, in all 16 on C_H): at low speed a given
+wheel-speed error is a larger creepage, and the wheel runs away before a tangent is measured. In proportion to
+the share, a decision overshoots the knee by at most ``rate x decision_interval`` of what it holds. The pivot
+keeps a fixed step at low shares, where a pure proportion would climb back from a cut too slowly (without a
+pivot, validation utilisation fell by 0.06-0.08, 128 episodes per mode).
+
+Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
 ``benchmarks/seeking_wsp.py``, never on a held-out curve.
 
@@ -49,23 +60,26 @@ ReactiveWSP does; and it must cross the knee to find it, so it sits on the knee'
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from wheelrail_env.envs.config import ADHESION_REFERENCE
 
-from .base import AgentError, as_batch, episode_mask, finite_number
+from .base import Agent, AgentError, as_batch, episode_mask, finite_number
 from .wsp import _Rule
 
 #: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` on 256
-#: validation episodes of the training conditions per task (seeds from 1,000,000), traction and braking, by the
-#: rule fixed before it ran: the highest mean utilisation among settings with no more slip and slide events
-#: (summed over both tasks) than the conventional protection on the same episodes (reactive-wsp: 0.8408 / 5
-#: traction, 0.8428 / 12 braking). Chosen, of 108 settings: traction 0.8909 / 3 events, braking 0.8910 / 12
-#: (2-core AMD EPYC). Its reach (2/s) is the grid's largest; the largest share and runaway of the grid (0.7, 8 %)
-#: deliver up to 0.004 more with 19-77 events.
-SEEK_SHARE = 0.5
+#: validation episodes of the training conditions per task (seeds from 1,000,000), traction and braking, and on
+#: 16 validation stopping runs on low-adhesion training rails, by the rule fixed before it ran: among settings
+#: with no more slip and slide events (summed over both tasks) than the conventional protection on the same
+#: episodes (reactive-wsp: 0.8408 / 5 traction, 0.8428 / 12 braking), the highest mean utilisation whose stopping
+#: runs all stop. Chosen, of 48 settings (the pivot below with them): traction 0.8913 / 1 event, braking 0.8901 /
+#: 10; every stopping run stopped, extension 0.167 against reactive-wsp's 0.205 (2-core AMD EPYC, 444 s on Ray).
+#: The two settings above it by utilisation have a pivot of 1 (a fixed step) and slid in 6 of the 16 stopping
+#: runs. Its share (0.7) is the grid's largest; a rate of 4 adds 30-120 events.
+SEEK_SHARE = 0.7
 SEEK_BACK = 0.9
 SEEK_RATE = 2.0
 SEEK_RUNAWAY = 0.05
@@ -75,7 +89,13 @@ SEEK_MEMORY = 3.0
 #: above the measured creepage's decision-to-decision jitter on a steady command, a tenth of the smallest
 #: training rail's peak creepage).
 SEEK_MIN_RISE = 0.0005
-
+#: Least allowed share of the demand, -: keeps the proportional reach from stalling after repeated cuts (an
+#: assumption, below the least share any training condition asks for: a peak of 0.02 under a demand of 0.45).
+SEEK_FLOOR = 0.01
+#: The share below which the reach is a fixed step (see the module docstring), -: chosen with the settings above.
+SEEK_PIVOT = 0.7
+#: The pivot of a folder saved before the pivot existed (stop 24): its reach was a fixed step everywhere.
+SAVED_WITHOUT_PIVOT = 1.0
 
 
 class SeekingWSP(_Rule):
@@ -86,30 +106,38 @@ class SeekingWSP(_Rule):
 
     def __init__(self, feature_names: tuple[str, ...], share: float = SEEK_SHARE, back: float = SEEK_BACK,
                  rate: float = SEEK_RATE, runaway: float = SEEK_RUNAWAY, cut: float = SEEK_CUT,
-                 memory: float = SEEK_MEMORY, min_rise: float = SEEK_MIN_RISE,
+                 memory: float = SEEK_MEMORY, min_rise: float = SEEK_MIN_RISE, pivot: float = SEEK_PIVOT,
                  decision_interval: float = 0.1) -> None:
         super().__init__(feature_names)
         values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
-                  "min_rise": min_rise, "decision_interval": decision_interval}
+                  "min_rise": min_rise, "pivot": pivot, "decision_interval": decision_interval}
         for name, value in values.items():
             if not finite_number(value):
                 raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
-        if not (0 < share < 1 and 0 < back < 1 and 0 <= cut < 1 and rate > 0 and runaway > 0 and memory > 0
-                and min_rise > 0 and decision_interval > 0):
-            raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 <= cut < 1 and rate, "
+        if not (0 < share < 1 and 0 < back < 1 and 0 < cut < 1 and rate > 0 and runaway > 0 and memory > 0
+                and min_rise > 0 and 0 < pivot <= 1 and decision_interval > 0):
+            raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 < cut < 1, 0 < pivot <= 1 "
+                             "and rate, "
                              f"runaway, memory, min_rise, decision_interval > 0; got {values}")
         self.share, self.back, self.rate, self.runaway = float(share), float(back), float(rate), float(runaway)
-        self.cut, self.memory, self.min_rise = float(cut), float(memory), float(min_rise)
+        self.cut, self.memory, self.min_rise, self.pivot = float(cut), float(memory), float(min_rise), float(pivot)
         self.decision_interval = float(decision_interval)
         self._torque = self.feature_names.index("torque_ratio") if "torque_ratio" in self.feature_names else None
         if self._torque is None:
             raise AgentError(f"{self.kind} reads the drive's torque_ratio; the observation lacks it")
         self._reset(0)
 
+    @classmethod
+    def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
+                     files: Mapping[str, bytes]) -> Agent:
+        """A folder saved without a pivot loads with the reach it was saved with (SAVED_WITHOUT_PIVOT)."""
+        return cls(feature_names, **{"pivot": SAVED_WITHOUT_PIVOT, **settings})
+
     def _reset(self, batch: int) -> None:
         self._limit = np.ones(batch)        # allowed share of the demand, -
-        self._adhesion = np.zeros(batch)    # adhesion in use at the previous decision, -
-        self._creepage = np.zeros(batch)    # axle creepage at the previous decision, -
+        self._torque_ratio = np.zeros(batch)  # the drive's torque ratio at the previous decision, -
+        self._creepage = np.zeros(batch)    # axle creepage at the previous decision, as measured, -
+        self._direction = np.ones(batch)    # the demand's last nonzero direction, +1 traction, -1 braking
         self._reference = np.zeros(batch)   # the rail's recent largest tangent, adhesion per unit creepage
 
     def predict(self, observation: Any, *, episode_start: Any = None,
@@ -120,12 +148,17 @@ class SeekingWSP(_Rule):
         if self._limit.shape != (batch,):  # another batch: every row starts afresh
             self._reset(batch)
             start = np.ones(batch, dtype=bool)
-        adhesion = np.abs(values[:, self._torque].astype(np.float64)) * ADHESION_REFERENCE
-        creepage = np.abs(0.5 * (values[:, self._left] + values[:, self._right]).astype(np.float64)) / 100.0
-        self._limit, self._reference = self.update(self._limit, self._reference, adhesion - self._adhesion,
-                                                   creepage - self._creepage, creepage)
+        torque_ratio = values[:, self._torque].astype(np.float64)
+        creepage = 0.5 * (values[:, self._left] + values[:, self._right]).astype(np.float64) / 100.0
+        demand = values[:, self._demand].astype(np.float64)
+        self._direction[start] = 1.0
+        self._direction = np.where(demand != 0, np.sign(demand), self._direction)
+        d = self._direction  # differences of this decision's and the last, signed in the demand's direction
+        self._limit, self._reference = self.update(
+            self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
+            d * (creepage - self._creepage), d * creepage)
         self._limit[start], self._reference[start] = 1.0, 0.0
-        self._adhesion, self._creepage = adhesion, creepage
+        self._torque_ratio, self._creepage = torque_ratio, creepage
         actions = self._action(self._limit)
         return actions[0] if single else actions
 
@@ -133,16 +166,18 @@ class SeekingWSP(_Rule):
                rise_creepage: np.ndarray, creepage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The next allowed share of the demand and reference tangent (B,) after a decision whose adhesion in use
         and axle creepage rose by ``rise_adhesion`` and ``rise_creepage`` (-) to an axle creepage ``creepage``
-        (-): the rule of the module docstring."""
+        (-), all signed in the demand's direction: the rule of the module docstring."""
         rising = rise_creepage > self.min_rise
         tangent = rise_adhesion / np.where(rising, rise_creepage, 1.0)
         reference = reference * math.exp(-self.decision_interval / self.memory)
         knee = rising & ((rise_adhesion <= 0) | (tangent < self.share * reference))
         reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
-        raised = np.minimum(1.0, limit + self.rate * self.decision_interval)
-        limit = np.where(creepage > self.runaway, self.cut * limit, np.where(knee, self.back * limit, raised))
+        raised = np.minimum(1.0, limit + self.rate * self.decision_interval * np.maximum(limit, self.pivot))
+        lowered = np.where(creepage > self.runaway, self.cut * limit, self.back * limit)
+        limit = np.where((creepage > self.runaway) | knee, np.maximum(SEEK_FLOOR, lowered), raised)
         return limit, reference
 
     def settings(self) -> dict[str, Any]:
         return {"share": self.share, "back": self.back, "rate": self.rate, "runaway": self.runaway, "cut": self.cut,
-                "memory": self.memory, "min_rise": self.min_rise, "decision_interval": self.decision_interval}
+                "memory": self.memory, "min_rise": self.min_rise, "pivot": self.pivot,
+                "decision_interval": self.decision_interval}

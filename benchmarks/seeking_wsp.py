@@ -1,14 +1,20 @@
 """Choose the adhesion-seeking protection's settings (agents/seeking.py) on validation episodes of the training
-conditions, traction and braking.
+conditions, traction and braking, and on validation stopping runs on low-adhesion training rails.
 
 Every setting of the grid, and the conventional protection (reactive-wsp) as the reference, drives --episodes
 episodes of run seed 0's validation block (agents/seeds.py: training conditions, never a held-out curve) in
-each mode. The choice, fixed before the first run: the highest mean utilisation (traction and braking) among
-the settings whose slip and slide events, summed over both modes, are no more than the conventional rule's on
-the same episodes; if none qualifies, the fewest events, ties to the highest utilisation. Prints the table,
-writes seeking_wsp.json (every figure, the choice) in --out.
+each mode. Then the stopping test (agents/braking.py, EN 15595's form: 20 to 5 m/s under a brake of 0.15) runs on
+the first STOP_RAILS rails of the training distribution's draws from the same block's first seed whose peak is at
+most 0.05 (training rails: curve_generator.TRAINING_DISTRIBUTION), STOP_RUNS runs each.
 
-    python benchmarks/seeking_wsp.py [--episodes 256] [--out runs/seeking-wsp]
+The choice, fixed before the first run: among the settings whose slip and slide events, summed over both modes,
+are no more than the conventional rule's on the same episodes, in order of mean utilisation (traction and
+braking), the first whose stopping runs all stop with no more slide events than the conventional rule's; if none
+does, the one that stops the most runs, ties to the highest utilisation. (The stopping test runs down that order
+only as far as the choice.) Prints the table, writes seeking_wsp.json (every figure, the choice) in --out. The
+settings run as Ray tasks, one CPU each (--num-cpus, default the machine's), or in this process (--serial).
+
+    python benchmarks/seeking_wsp.py [--episodes 256] [--num-cpus N | --serial] [--out runs/seeking-wsp]
 """
 
 from __future__ import annotations
@@ -19,32 +25,41 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
+from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agents.braking import LOW_ADHESION, START_SPEED, run_stopping  # noqa: E402
 from agents.evaluation import run_traction, traction_metrics  # noqa: E402
 from agents.seeds import run_block  # noqa: E402
 from agents.seeking import SEEK_MEMORY, SEEK_MIN_RISE, SeekingWSP  # noqa: E402
+from agents.sweep import init_ray  # noqa: E402
 from agents.training import build_baseline, jsonable, single_thread  # noqa: E402
 from wheelrail_env._output import atomic_file  # noqa: E402
 from wheelrail_env.envs.config import make_config  # noqa: E402
 from wheelrail_env.envs.observation import observation_names  # noqa: E402
+from wheelrail_env.physics.creep import CreepCurve  # noqa: E402
+from wheelrail_env.physics.curve_generator import TRAINING_DISTRIBUTION  # noqa: E402
 
 #: The grids, searched as one (their union): the tangent's share of the rail's own that marks the knee, the step
-#: back, the reach (1/s), the runaway creepage and its cut. The memory (3 s) and the least rise (0.05 %) are fixed.
-#: The first grid's choice (share 0.35, back 0.9, rate 1, runaway 0.05, cut 0.25) sat at its corner, so the second
-#: widens it past that corner; the rule and the episodes are the same.
-GRIDS = ({"share": (0.1, 0.2, 0.35), "back": (0.8, 0.9), "rate": (0.5, 1.0), "runaway": (0.03, 0.05),
-          "cut": (0.5, 0.25)},
-         {"share": (0.2, 0.35, 0.5, 0.7), "back": (0.8, 0.9), "rate": (1.0, 2.0), "runaway": (0.05, 0.08),
-          "cut": (0.25, 0.15)})
+#: back, the reach (1/s), the runaway creepage and its cut, and the pivot of the reach (a pivot of 1 is stop 24's
+#: additive reach; below 1 the reach is in proportion to the share above the pivot). The memory (3 s) and the
+#: least rise (0.05 %) are fixed. The grid is centred on stop 24's choice (share 0.5, back 0.9, rate 2, runaway
+#: 5 %, cut 0.25), whose rate was its grid's largest: here the rate goes to 4.
+GRIDS = ({"share": (0.35, 0.5, 0.7), "back": (0.8, 0.9), "rate": (2.0, 4.0), "runaway": (0.05,), "cut": (0.25,),
+          "pivot": (0.35, 0.5, 0.7, 1.0)},)
+#: The stopping test's rails and runs per rail (see the module docstring).
+STOP_RAILS = 8
+STOP_RUNS = 2
+#: Draws of the training distribution searched for STOP_RAILS low-adhesion rails.
+STOP_DRAWS = 400
 MODES = ("traction", "braking")
 
 
-SETTINGS = ("share", "back", "rate", "runaway", "cut")
+SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot")
 
 
 def settings_grid(grids: tuple[dict[str, tuple[float, ...]], ...] | None = None) -> list[dict[str, float]]:
@@ -57,71 +72,161 @@ def settings_grid(grids: tuple[dict[str, tuple[float, ...]], ...] | None = None)
     return list(combinations.values())
 
 
-def choose(rows: list[dict[str, Any]], reference_events: int) -> dict[str, float]:
-    """The settings of the module docstring's rule. ``rows`` hold one entry per setting and mode: its
-    "settings", "utilisation" and "events"; ``reference_events`` is the conventional rule's, summed over the
-    modes."""
+def stopping_rails(seed: int, count: int | None = None) -> tuple[CreepCurve, ...]:
+    """The first ``count`` (None: STOP_RAILS) draws of the training distribution from ``seed`` whose peak
+    adhesion at the stopping test's start speed is at most LOW_ADHESION."""
+    count = STOP_RAILS if count is None else count
+    low = tuple(curve for curve in TRAINING_DISTRIBUTION.sample(STOP_DRAWS, seed)
+                if curve.peak_on_grid(START_SPEED)[1] <= LOW_ADHESION + 1e-9)
+    if len(low) < count:
+        raise RuntimeError(f"only {len(low)} of {STOP_DRAWS} training draws have a peak of {LOW_ADHESION} or less")
+    return low[:count]
+
+
+def _agent(settings: dict[str, float] | None, mode: str) -> Any:
+    """The conventional rule (``settings`` None) or SeekingWSP with ``settings``, for ``mode``'s decisions."""
+    if settings is None:
+        return build_baseline("reactive-wsp", {"mode": mode})
+    config = make_config(mode=mode)
+    return SeekingWSP(observation_names(config, drive=True), **settings, memory=SEEK_MEMORY,
+                      min_rise=SEEK_MIN_RISE, decision_interval=config.decision_interval)
+
+
+def validation_figures(settings: dict[str, float] | None, episodes: int, first: int) -> dict[str, dict[str, Any]]:
+    """Per mode, the utilisation, slip or slide events and beyond-peak share of ``settings`` (None: the
+    conventional rule) on ``episodes`` validation episodes from seed ``first``."""
+    single_thread()
+    figures = {}
+    for mode in MODES:
+        config = make_config(mode=mode)
+        found = traction_metrics(run_traction(_agent(settings, mode), episodes, first, config), config)
+        figures[mode] = {"utilisation": found["utilisation"], "events": found["slip_events"],
+                         "beyond_peak_share": found["beyond_peak_share"]}
+    return figures
+
+
+def stopping_figures(settings: dict[str, float] | None, rails: tuple[CreepCurve, ...], first: int) -> dict[str, Any]:
+    """The stopping test of ``settings`` (None: the conventional rule) on training rails ``rails``."""
+    single_thread()
+    found = run_stopping(_agent(settings, "braking"), rails, STOP_RUNS, first, make_config(mode="braking"),
+                         split="train")
+    return {"stopped_share": found["stopped_share"], "slide_events": found["slide_events"],
+            "stopping_distance_extension": found["stopping_distance_extension"],
+            "per_rail": {name: {k: rail[k] for k in ("peak_adhesion", "stopped_share", "stopping_distance_extension")}
+                         for name, rail in found["curves"].items()}}
+
+
+def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, float]]:
+    """The settings whose events summed over the modes are at most ``reference_events``, highest mean
+    utilisation first. ``rows`` hold one entry per setting and mode: its "settings", "utilisation", "events"."""
     by_setting: dict[str, list[dict[str, Any]]] = {}
     for row in rows:
         by_setting.setdefault(json.dumps(row["settings"], sort_keys=True), []).append(row)
     summary = {key: (sum(r["events"] for r in picked), float(np.mean([r["utilisation"] for r in picked])))
                for key, picked in by_setting.items()}
-    safe = [key for key, (events, _) in summary.items() if events <= reference_events]
-    if safe:
-        best = max(safe, key=lambda key: summary[key][1])
-    else:
-        best = min(summary, key=lambda key: (summary[key][0], -summary[key][1]))
-    return dict(json.loads(best))
+    safe = sorted((key for key, (events, _) in summary.items() if events <= reference_events),
+                  key=lambda key: -summary[key][1])
+    return [dict(json.loads(key)) for key in safe]
+
+
+def choose(rows: list[dict[str, Any]], reference_events: int, reference_slides: int,
+           stopping: Callable[[dict[str, float]], dict[str, Any]]) -> tuple[dict[str, float], dict[str, Any]]:
+    """The settings of the module docstring's rule, and the stopping figures it ran (by the settings' JSON).
+    ``rows``: as :func:`ranked`; ``reference_events`` and ``reference_slides``: the conventional rule's validation
+    events (both modes) and stopping-test slides; ``stopping(settings)``: a setting's stopping figures
+    ("stopped_share", "slide_events")."""
+    tested: dict[str, dict[str, Any]] = {}
+    for settings in ranked(rows, reference_events):  # down the order until one stops every run
+        found = tested[json.dumps(settings, sort_keys=True)] = stopping(settings)
+        if found["stopped_share"] >= 1.0 and found["slide_events"] <= reference_slides:
+            return settings, tested
+    utilisation: dict[str, float] = {}
+    for row in rows:
+        key = json.dumps(row["settings"], sort_keys=True)
+        utilisation[key] = utilisation.get(key, 0.0) + row["utilisation"]
+    best = max(tested or utilisation, key=lambda key: (tested[key]["stopped_share"] if key in tested else 0.0,
+                                                       utilisation[key]))
+    return dict(json.loads(best)), tested
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=256, help="validation episodes per mode (default 256)")
+    parser.add_argument("--num-cpus", type=int, default=None, help="Ray's CPUs (default: the machine's)")
+    parser.add_argument("--serial", action="store_true", help="run everything in this process, without Ray")
     parser.add_argument("--out", type=Path, default=Path("runs/seeking-wsp"))
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
-    single_thread()
     started = time.perf_counter()
+    if args.serial:  # deferred calls, run by get
+        def submit(function: Callable[..., Any], *arguments: Any) -> Any:
+            return function, arguments
+
+        def get(results: Any) -> Any:
+            if not isinstance(results, list):
+                return results[0](*results[1])
+            return [function(*arguments) for function, arguments in tqdm(results, desc="validation", unit="setting")]
+    else:
+        import ray
+
+        init_ray(num_cpus=args.num_cpus, quiet=True)
+        remote = {f: ray.remote(num_cpus=1)(f) for f in (validation_figures, stopping_figures)}
+
+        def submit(function: Callable[..., Any], *arguments: Any) -> Any:
+            return remote[function].remote(*arguments)
+
+        def get(results: Any) -> Any:
+            if not isinstance(results, list):
+                return ray.get(results)
+            with tqdm(total=len(results), desc="validation", unit="setting") as bar:
+                pending = list(results)
+                while pending:
+                    done, pending = ray.wait(pending, num_returns=1)
+                    bar.update(len(done))
+            return ray.get(results)
     first = run_block("validation", 0, args.episodes).start
-    rows: list[dict[str, Any]] = []
-    reference: dict[str, dict[str, Any]] = {}
+    rails = stopping_rails(first)
     grid = settings_grid()
-    for mode in MODES:
-        config = make_config(mode=mode)
-        names = observation_names(config, drive=True)
-        figures = traction_metrics(run_traction(build_baseline("reactive-wsp", {"mode": mode}), args.episodes,
-                                                first, config), config)
-        reference[mode] = {"utilisation": figures["utilisation"], "events": figures["slip_events"]}
-        print(f"{mode} reactive-wsp: utilisation {figures['utilisation']:.4f}, {figures['slip_events']} events",
-              flush=True)
-        for settings in grid:
-            agent = SeekingWSP(names, **settings, memory=SEEK_MEMORY, min_rise=SEEK_MIN_RISE,
-                               decision_interval=config.decision_interval)
-            figures = traction_metrics(run_traction(agent, args.episodes, first, config), config)
-            rows.append({"mode": mode, "settings": settings, "utilisation": figures["utilisation"],
-                         "events": figures["slip_events"], "beyond_peak_share": figures["beyond_peak_share"]})
-            print(f"{mode} {settings}: utilisation {figures['utilisation']:.4f}, {figures['slip_events']} events",
-                  flush=True)
+    reference_stop = submit(stopping_figures, None, rails, first)
+    figures = get([submit(validation_figures, s, args.episodes, first) for s in [None, *grid]])
+    reference = figures[0]
+    rows = [{"mode": mode, "settings": settings, **found[mode]} for settings, found in zip(grid, figures[1:])
+            for mode in MODES]
     reference_events = sum(r["events"] for r in reference.values())
-    chosen = choose(rows, reference_events)
-    lines = ["| share | back | rate | runaway | cut | traction | braking | events | mean utilisation |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    reference["stopping"] = get(reference_stop)
+
+    def stopping_of(settings: dict[str, float]) -> dict[str, Any]:
+        found: dict[str, Any] = get(submit(stopping_figures, settings, rails, first))
+        print(f"stopping {settings}: stopped {found['stopped_share']:.3f}, {found['slide_events']} slides, "
+              f"extension {found['stopping_distance_extension']}", flush=True)
+        return found
+
+    chosen, stopping = choose(rows, reference_events, reference["stopping"]["slide_events"], stopping_of)
+    lines = ["| share | back | rate | runaway | cut | pivot | traction | braking | events | mean utilisation "
+             "| stopped |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for settings in grid:
         picked = {r["mode"]: r for r in rows if r["settings"] == settings}
+        tested = stopping.get(json.dumps(settings, sort_keys=True))
         mark = " (chosen)" if settings == chosen else ""
         lines.append("| " + " | ".join(f"{settings[k]:g}" for k in SETTINGS) + " | "
                      + " | ".join(f"{picked[m]['utilisation']:.4f} / {picked[m]['events']}" for m in MODES)
                      + f" | {sum(picked[m]['events'] for m in MODES)} | "
-                     f"{np.mean([picked[m]['utilisation'] for m in MODES]):.4f}{mark} |")
-    lines.append("| reactive-wsp | | | | | " + " | ".join(
+                     f"{np.mean([picked[m]['utilisation'] for m in MODES]):.4f}{mark} | "
+                     + (f"{tested['stopped_share']:.3f}" if tested else "") + " |")
+    lines.append("| reactive-wsp | | | | | | " + " | ".join(
         f"{reference[m]['utilisation']:.4f} / {reference[m]['events']}" for m in MODES)
-        + f" | {reference_events} | {np.mean([reference[m]['utilisation'] for m in MODES]):.4f} |")
-    print("\nvalidation (training conditions): utilisation / slip or slide events\n" + "\n".join(lines))
+        + f" | {reference_events} | {np.mean([reference[m]['utilisation'] for m in MODES]):.4f} | "
+        f"{reference['stopping']['stopped_share']:.3f} |")
+    print("\nvalidation (training conditions): utilisation / slip or slide events; stopped share of the stopping "
+          "runs on low-adhesion training rails\n" + "\n".join(lines))
     print(f"\nchosen: {chosen}")
     report = {"settings": {"episodes": args.episodes, "first_seed": first, "grids": GRIDS, "memory": SEEK_MEMORY,
-                           "min_rise": SEEK_MIN_RISE},
-              "reference": reference, "rows": rows, "chosen": chosen, "seconds": time.perf_counter() - started}
+                           "min_rise": SEEK_MIN_RISE, "stopping_rails": [c.name for c in rails],
+                           "stopping_runs": STOP_RUNS},
+              "reference": reference, "rows": rows, "stopping": stopping, "chosen": chosen,
+              "seconds": time.perf_counter() - started}
     with atomic_file(args.out / "seeking_wsp.json") as path:  # whole or not at all
         path.write_text(json.dumps(jsonable(report), indent=2) + "\n")
     print(f"{time.perf_counter() - started:.0f} s; wrote seeking_wsp.json in {args.out}")

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wheelrail_env.physics.curve_generator import TRAINING_DISTRIBUTION
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -233,30 +235,64 @@ def test_slip_guard_chooses_the_fewest_events_then_the_highest_utilisation():
 def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp_path, capsys, monkeypatch):
     seeking = load_script("seeking_wsp")
     monkeypatch.setattr(seeking, "GRIDS", ({"share": (0.2, 0.35), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
-                                            "cut": (0.5,)},
+                                            "cut": (0.5,), "pivot": (0.5,)},
                                            {"share": (0.35,), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
-                                            "cut": (0.5,)}))  # the second grid repeats a setting: run once
+                                            "cut": (0.5,), "pivot": (0.5,)}))  # a repeated setting: run once
+    monkeypatch.setattr(seeking, "STOP_RAILS", 1)
+    monkeypatch.setattr(seeking, "STOP_RUNS", 1)
     out = tmp_path / "seeking"
-    assert seeking.main(["--episodes", "1", "--out", str(out)]) == 0
+    assert seeking.main(["--episodes", "1", "--serial", "--out", str(out)]) == 0
     report = json.loads((out / "seeking_wsp.json").read_text())
     assert [(r["mode"], r["settings"]["share"]) for r in report["rows"]] == [
-        ("traction", 0.2), ("traction", 0.35), ("braking", 0.2), ("braking", 0.35)]
-    assert set(report["reference"]) == {"traction", "braking"}
-    events = sum(r["events"] for r in report["reference"].values())
-    assert report["chosen"] == seeking.choose(report["rows"], events)  # the rule, on the rows written
+        ("traction", 0.2), ("braking", 0.2), ("traction", 0.35), ("braking", 0.35)]
+    assert set(report["reference"]) == {"traction", "braking", "stopping"}
+    assert len(report["settings"]["stopping_rails"]) == 1 and report["stopping"]  # the stopping test ran
+    events = sum(report["reference"][m]["events"] for m in ("traction", "braking"))
+    chosen, _ = seeking.choose(report["rows"], events, report["reference"]["stopping"]["slide_events"],
+                               lambda settings: report["stopping"][json.dumps(settings, sort_keys=True)])
+    assert report["chosen"] == chosen  # the rule, on the rows written
     assert "| reactive-wsp |" in capsys.readouterr().out
+
+
+def test_seeking_wsp_stopping_rails_are_low_adhesion_training_draws():
+    seeking = load_script("seeking_wsp")
+    rails = seeking.stopping_rails(1_000_000, 3)
+    assert len(rails) == 3
+    assert all(r.peak_on_grid(20.0)[1] <= 0.05 + 1e-9 and TRAINING_DISTRIBUTION.could_draw(r) for r in rails)
+
+
+def _rows(*entries):
+    return [{"settings": {"share": share}, "mode": mode, "events": events, "utilisation": utilisation}
+            for share, per_mode in entries for mode, events, utilisation in per_mode]
+
+
+ROWS = _rows((0.1, [("traction", 2, 0.95), ("braking", 2, 0.95)]),   # best, but 4 events
+             (0.2, [("traction", 1, 0.85), ("braking", 1, 0.87)]),   # 2 events, mean 0.86
+             (0.35, [("traction", 0, 0.80), ("braking", 0, 0.80)]))
+
+
+def _stops(stopped):
+    """A stopping test whose stopped share per share setting is ``stopped``, with no slides where all stop."""
+    return lambda settings: {"stopped_share": stopped[settings["share"]],
+                             "slide_events": 0 if stopped[settings["share"]] == 1.0 else 1}
 
 
 def test_seeking_wsp_chooses_the_best_utilisation_within_the_conventional_events():
     choose = load_script("seeking_wsp").choose
+    every = _stops({0.1: 1.0, 0.2: 1.0, 0.35: 1.0})
+    assert choose(ROWS, 2, 0, every)[0] == {"share": 0.2}
+    assert choose(ROWS, 0, 0, every)[0] == {"share": 0.35}
 
-    def row(share, mode, events, utilisation):
-        return {"settings": {"share": share}, "mode": mode, "events": events, "utilisation": utilisation}
 
-    rows = [row(0.1, "traction", 2, 0.95), row(0.1, "braking", 2, 0.95),   # best, but 4 events
-            row(0.2, "traction", 1, 0.85), row(0.2, "braking", 1, 0.87),   # 2 events, mean 0.86
-            row(0.35, "traction", 0, 0.80), row(0.35, "braking", 0, 0.80)]
-    assert choose(rows, reference_events=2) == {"share": 0.2}
-    assert choose(rows, reference_events=0) == {"share": 0.35}
-    # nothing within the reference: the fewest events
-    assert choose(rows[:4], reference_events=0) == {"share": 0.2}
+def test_seeking_wsp_passes_over_a_setting_that_does_not_stop_every_run():
+    choose = load_script("seeking_wsp").choose
+    chosen, tested = choose(ROWS, 2, 0, _stops({0.1: 1.0, 0.2: 0.5, 0.35: 1.0}))
+    assert chosen == {"share": 0.35}
+    assert len(tested) == 2  # the stopping test ran down the order only as far as the choice
+
+
+def test_seeking_wsp_without_a_setting_that_stops_takes_the_most_stopped():
+    choose = load_script("seeking_wsp").choose
+    assert choose(ROWS, 2, 0, _stops({0.1: 1.0, 0.2: 0.5, 0.35: 0.75}))[0] == {"share": 0.35}
+    # nothing within the events: the stopping test never runs, the highest utilisation
+    assert choose(ROWS, -1, 0, _stops({0.1: 1.0, 0.2: 1.0, 0.35: 1.0}))[0] == {"share": 0.1}

@@ -15,6 +15,7 @@ from agents.braking import (
     START_SPEED,
     STOP_SPEED,
     PPOBraking,
+    StoppingError,
     agent_mode,
     ideal_stopping,
     low_adhesion_curves,
@@ -112,6 +113,21 @@ def test_stopping_config_brakes_on_the_one_curve_at_a_constant_demand():
 def test_stopping_config_refuses_a_training_curve():
     with pytest.raises(ConfigError, match="C_D"):
         stopping_config(creep_curve("C_D"), speed=8.0)
+
+
+def test_a_validation_stopping_test_runs_on_one_training_rail():
+    config = stopping_config(creep_curve("C_D"), make_config(model="paper"), speed=8.0, split="train")
+    assert config.split == "train" and [c.name for c in config.conditions] == ["C_D"]
+
+
+def test_a_validation_stopping_test_refuses_a_held_out_rail():
+    with pytest.raises(ConfigError, match="C_H"):
+        stopping_config(C_H, make_config(model="paper"), speed=8.0, split="train")
+
+
+def test_a_stopping_test_on_another_split_is_refused():
+    with pytest.raises(StoppingError, match="validation"):
+        stopping_config(C_H, speed=8.0, split="validation")
 
 
 @pytest.fixture(scope="module")

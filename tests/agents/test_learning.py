@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNorm
 
 from agents.classifier import ClassifierConfig, TorchClassifier
 from agents.data import Episodes
-from agents.policies import FED_BACK_OPTIONS, DQNEstimator, PPOEstimator, PPOTraction, _feature_names
+from agents.policies import FED_BACK_OPTIONS, DQNEstimator, PPOEstimator, PPOTraction, env_feature_names
 from agents.training import single_thread
 
 pytestmark = pytest.mark.filterwarnings("ignore:Evaluation environment is not wrapped with a ``Monitor``")
@@ -55,7 +55,7 @@ def _class_features(rng: np.random.Generator, classes: np.ndarray, n_features: i
 # -------------------------------------------------------------------------------------------------------------
 # The torch classifier
 # -------------------------------------------------------------------------------------------------------------
-FEATURES = _feature_names(PPOEstimator.env_id, {})
+FEATURES = env_feature_names(PPOEstimator.env_id, {})
 
 
 def _class_episodes(seed: int, episodes: int = 64, steps: int = 20) -> Episodes:
@@ -160,7 +160,7 @@ def _identity_score(cls, monkeypatch, learning_rate_scale: float) -> float:
     decisions through its own predict."""
     # the identity tasks test that the algorithm learns; the fed-back previous answer has its own tests
     options = {k: v for k, v in cls.defaults.env_options.items() if k not in FED_BACK_OPTIONS}
-    n_features = len(_feature_names(cls.env_id, options))
+    n_features = len(env_feature_names(cls.env_id, options))
     monkeypatch.setattr(cls, "make_env", classmethod(lambda _, *a, **k: _identity_env(cls, n_features)(*a, **k)))
     hyper, timesteps = BUDGETS[cls.kind]
     hyper = {**cls.defaults.hyperparameters, **hyper}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import replace
 
@@ -97,12 +98,19 @@ def test_the_training_observation_ends_with_the_rules_share(trained):
     shares, ended = set(), False
     for _ in range(3 * native.config.max_steps):
         wrapped.step_async(rng.uniform(-1, 1, (3, 1)).astype(np.float32))
+        before = copy.deepcopy(rule)
         observations, _, dones, infos = wrapped.step_wait()
         expected = (rule.predict(observations[:, :-1], episode_start=dones) + 1) / 2
         np.testing.assert_allclose(observations[:, -1], expected.reshape(-1), atol=1e-6)
         shares.update(np.round(observations[:, -1], 3).tolist())
+        last = observations[:, :-1].copy()  # each ended episode's last observation in its row
         for row in np.flatnonzero(dones):
             assert infos[row]["terminal_observation"].shape == (len(native.feature_names) + 1,)
+            last[row] = infos[row]["terminal_observation"][:-1]
+        if dones.any():  # ... ends with its own decision's share
+            terminal_shares = (before.predict(last)[:, 0] + 1) / 2
+            for row in np.flatnonzero(dones):
+                assert infos[row]["terminal_observation"][-1] == pytest.approx(terminal_shares[row], abs=1e-6)
             ended = True
     assert ended and len(shares) > 2, "the rule must move its share and an episode must end"
 

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from agents import load_agent
 from agents.base import AgentError
 from agents.evaluation import run_traction, traction_metrics
-from agents.seeking import SeekingWSP
+from agents.seeking import SAVED_WITHOUT_PIVOT, SEEK_FLOOR, SeekingWSP
 from agents.training import build_baseline
 from wheelrail_env.envs.config import ADHESION_REFERENCE, make_config
 from wheelrail_env.envs.observation import observation_names
@@ -37,9 +39,9 @@ def _limits(agent: SeekingWSP, points: list[tuple[float, float]], **kwargs: floa
 def test_it_reaches_for_more_while_more_torque_buys_more_force():
     agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=0.5, decision_interval=0.1)
     # tangent 20, then 1 (the knee: a step back), then 20 again: more torque buys more force, so reach by
-    # 0.5/s x 0.1 s
+    # 0.5/s x 0.1 s of what it holds
     limits = _limits(agent, [(0.00, 0.000), (0.02, 0.001), (0.021, 0.002), (0.041, 0.003)])
-    np.testing.assert_allclose(limits, [1.0, 1.0, 0.9, 0.95], rtol=1e-6)
+    np.testing.assert_allclose(limits, [1.0, 1.0, 0.9, 0.9 * 1.05], rtol=1e-6)
 
 
 def test_it_steps_back_where_the_tangent_collapses():
@@ -72,9 +74,8 @@ def test_a_speed_reference_error_along_the_creepage_drops_out():
                                _limits(SeekingWSP(NAMES), points, offset=0.004), rtol=1e-5)
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (agents/seeking.py docstring): the rule differences creepage "
-                                       "magnitudes, so an offset against the creepage folds it through zero")
 def test_a_speed_reference_error_against_the_creepage_drops_out():
+    """An offset of -0.4 % folds the first measured creepages through zero; signed differences do not care."""
     points = [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003), (0.043, 0.004)]
     np.testing.assert_allclose(_limits(SeekingWSP(NAMES), points),
                                _limits(SeekingWSP(NAMES), points, offset=-0.004), rtol=1e-5)
@@ -106,6 +107,14 @@ def test_a_setting_too_large_for_a_float_is_refused_on_load(tmp_path):
         load_agent(folder)
 
 
+def test_a_folder_saved_without_a_pivot_keeps_its_fixed_step(tmp_path):
+    folder = SeekingWSP(NAMES).save(tmp_path / "stop-24")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["pivot"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    assert load_agent(folder).pivot == SAVED_WITHOUT_PIVOT == 1.0
+
+
 def test_it_forgets_at_an_episode_start():
     agent = SeekingWSP(NAMES, back=0.8)
     _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
@@ -130,7 +139,43 @@ def test_it_round_trips_through_a_folder(tmp_path):
     assert type(loaded) is SeekingWSP and loaded.settings() == agent.settings()
 
 
-@pytest.mark.parametrize("settings", [{"share": 1.0}, {"back": 0.0}, {"cut": 1.0}, {"rate": 0.0},
+def test_after_a_cut_it_reaches_back_in_proportion_to_what_it_holds():
+    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.1)
+    # a runaway cuts the share to 0.25; then the creepage falls (no tangent) and the rule reaches by 20 %
+    limits = _limits(agent, [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)])
+    np.testing.assert_allclose(limits[1:], [0.25, 0.25 * 1.2, 0.25 * 1.2 ** 2], rtol=1e-6)
+
+
+def test_below_the_pivot_it_reaches_by_a_fixed_step():
+    points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
+    # a cut to 0.25, below the pivot 0.5: fixed steps of 2/s x 0.1 s x 0.5 while the share is below it
+    limits = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.5), points)
+    np.testing.assert_allclose(limits[1:], [0.25, 0.35, 0.45], rtol=1e-6)
+    # a pivot of 1: stop 24's additive reach, 0.2 a decision
+    limits = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=1.0), points)
+    np.testing.assert_allclose(limits[1:], [0.25, 0.45, 0.65], rtol=1e-6)
+
+
+def test_repeated_cuts_stop_at_the_floor():
+    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25)
+    limits = _limits(agent, [(0.03, 0.06 + 0.001 * i) for i in range(6)])
+    assert limits[-1] == pytest.approx(SEEK_FLOOR, rel=1e-6)
+
+
+def test_a_zero_demand_keeps_the_last_direction():
+    """Braking, then a decision with no demand: the creepage is still read in the braking direction."""
+    braking = [(0.02, 0.002), (0.03, 0.01), (0.031, 0.06)]
+    reference = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), braking, sign=-1.0)
+    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.5)
+    observations = [_observation(a, s, sign=-1.0) for a, s in braking]
+    observations[2][0, NAMES.index("demand_ratio")] = 0.0
+    shares = [(float(agent.predict(o, episode_start=i == 0).reshape(-1)[0]) + 1) / 2
+              for i, o in enumerate(observations)]
+    np.testing.assert_allclose(shares, reference, rtol=1e-6)
+
+
+@pytest.mark.parametrize("settings", [{"share": 1.0}, {"back": 0.0}, {"cut": 1.0}, {"cut": 0.0}, {"pivot": 0.0},
+                                      {"pivot": 1.5}, {"rate": 0.0},
                                       {"runaway": float("nan")}, {"memory": -1.0}, {"min_rise": True}])
 def test_impossible_settings_are_refused(settings):
     with pytest.raises(AgentError, match="seeking protection"):
