@@ -38,6 +38,7 @@ import numpy as np
 from wheelrail_env.envs.config import EnvConfig, make_config
 from wheelrail_env.errors import WheelrailError
 from wheelrail_env.physics.creep import CreepCurve
+from wheelrail_env.physics.curve_generator import HELDOUT_DISTRIBUTION
 from wheelrail_env.physics.params import WheelsetParams
 
 from .base import Agent
@@ -55,6 +56,11 @@ BRAKE_DEMAND = 0.15
 LOW_ADHESION = 0.05
 #: Time limit of a stopping run, as a multiple of the ideal's stopping time.
 TIME_LIMIT_FACTOR = 3.0
+
+
+#: The curve generator's held-out regions, refused as validation stopping rails (``stopping_config(split="train")``)
+#: whatever the base config's own held-out list: a config refuses only the curves it lists.
+HELD_OUT_DISTRIBUTIONS = (HELDOUT_DISTRIBUTION,)
 
 
 class StoppingError(WheelrailError, ValueError):
@@ -101,10 +107,14 @@ def stopping_config(curve: CreepCurve, base: EnvConfig | None = None, speed: flo
     constant demand ``demand`` (adhesion) for the whole run, ``seconds`` long (default: TIME_LIMIT_FACTOR x the
     ideal's time, at least 10 s). With ``split`` "heldout" the curve goes in as the only held-out condition: pass
     a held-out curve (a training one is refused by the config, as everywhere). With ``split`` "train" it goes in
-    as the only training condition (validation on a training rail; a held-out curve is refused)."""
+    as the only training condition (validation on a training rail; a curve of ``base``'s held-out list, or one
+    the generator's held-out region could draw, is refused)."""
     base = make_config(base)
     if split not in ("heldout", "train"):
         raise StoppingError(f"a stopping test runs on split 'heldout' or 'train', got {split!r}")
+    if split == "train" and any(d.could_draw(curve) for d in HELD_OUT_DISTRIBUTIONS):
+        raise StoppingError(f"{curve.name} lies in a held-out region of the curve generator; a validation stopping "
+                            "test runs on training rails")
     if not 0 < stop_speed < speed:
         raise StoppingError(f"a stopping test needs 0 < stop_speed < speed, got {stop_speed} and {speed}")
     if seconds is None:
@@ -207,6 +217,6 @@ def run_stopping(agent: Agent, curves: tuple[CreepCurve, ...], episodes: int, se
             "stopped_share": stops / runs if runs else None, "slide_events": slides}
 
 
-__all__ = ["BRAKE_DEMAND", "BRAKING_SPEED_RANGE", "LOW_ADHESION", "PPOBraking", "START_SPEED", "STOP_SPEED",
-           "StoppingError", "agent_mode", "ideal_stopping", "low_adhesion_curves", "run_stopping", "stopping_config",
-           "stopping_distances", "stopping_extension"]
+__all__ = ["BRAKE_DEMAND", "BRAKING_SPEED_RANGE", "HELD_OUT_DISTRIBUTIONS", "LOW_ADHESION", "PPOBraking",
+           "START_SPEED", "STOP_SPEED", "StoppingError", "agent_mode", "ideal_stopping", "low_adhesion_curves",
+           "run_stopping", "stopping_config", "stopping_distances", "stopping_extension"]

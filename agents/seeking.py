@@ -43,14 +43,19 @@ Why the reach is proportional: the share a rail allows runs from 1 down to a ten
 0.15 on a rail of 0.02), and a fixed step of the demand crosses a low knee in one decision after a cut. With a
 fixed step of 0.2 of the demand a decision (stop 24's settings), braking from 20 m/s to 5 m/s slid in 6 of 16
 validation stopping runs on low-adhesion training rails (held out, in all 16 on C_H): at low speed a given
-wheel-speed error is a larger creepage, and the wheel runs away before a tangent is measured. In proportion to
-the share, a decision overshoots the knee by at most ``rate x decision_interval`` of what it holds. The pivot
-keeps a fixed step at low shares, where a pure proportion would climb back from a cut too slowly (without a
-pivot, validation utilisation fell by 0.06-0.08, 128 episodes per mode).
+wheel-speed error is a larger creepage, and the wheel runs away before a tangent is measured. Above the pivot a
+decision reaches by ``rate x decision_interval`` of what it holds (20 % with the chosen settings); below it, by a
+fixed ``rate x decision_interval x pivot`` of the demand (0.14), smaller than stop 24's 0.2 but, at the shares a
+low rail allows (0.15-0.35), 40-90 % of what it holds. A pure proportion (no pivot) climbs back from a cut too
+slowly: validation utilisation fell by 0.06-0.08 (128 episodes per mode). The grid did not hold a fixed step of
+0.14 everywhere (a pivot of 1 at a rate of 1.4), so how much of the fix is the proportion above the pivot and
+how much the smaller step below it is not measured.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
-``benchmarks/seeking_wsp.py``, never on a held-out curve.
+``benchmarks/seeking_wsp.py``, never on a held-out curve. (That choice's stopping test, on training draws, was
+added after stop 24's rule failed C_H's stopping runs, so the held-out stopping figures no longer test this
+design blind.)
 
 What it cannot do: a step from a high-grip rail to a very low one (0.37 to 0.023 in one validation episode)
 runs the wheel away within two decisions, before any tangent is measured, so it relies on the runaway cut as
@@ -71,7 +76,7 @@ from .base import Agent, AgentError, as_batch, episode_mask, finite_number
 from .wsp import _Rule
 
 #: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` on 256
-#: validation episodes of the training conditions per task (seeds from 1,000,000), traction and braking, and on
+#: validation episodes of the training conditions per task (seeds from 10,100,000), traction and braking, and on
 #: 16 validation stopping runs on low-adhesion training rails, by the rule fixed before it ran: among settings
 #: with no more slip and slide events (summed over both tasks) than the conventional protection on the same
 #: episodes (reactive-wsp: 0.8408 / 5 traction, 0.8428 / 12 braking), the highest mean utilisation whose stopping
@@ -94,8 +99,16 @@ SEEK_MIN_RISE = 0.0005
 SEEK_FLOOR = 0.01
 #: The share below which the reach is a fixed step (see the module docstring), -: chosen with the settings above.
 SEEK_PIVOT = 0.7
-#: The pivot of a folder saved before the pivot existed (stop 24): its reach was a fixed step everywhere.
-SAVED_WITHOUT_PIVOT = 1.0
+
+
+def check_saved_settings(settings: Mapping[str, Any], where: str) -> None:
+    """Raise AgentError for saved settings without a ``pivot``: they come from the rule of stop 24, which read
+    creepage magnitudes and reached by a fixed step; this rule, given the same numbers, commands otherwise, so
+    loading them would not reproduce what was saved or trained."""
+    if "pivot" not in settings:
+        raise AgentError(f"{where}: seeking-wsp settings without a 'pivot' were saved by an earlier rule (creepage "
+                         "magnitudes, a fixed reach) that this version does not reproduce; save it again (train.py "
+                         "--agent seeking-wsp) or retrain the policy on this rule")
 
 
 class SeekingWSP(_Rule):
@@ -130,8 +143,9 @@ class SeekingWSP(_Rule):
     @classmethod
     def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
                      files: Mapping[str, bytes]) -> Agent:
-        """A folder saved without a pivot loads with the reach it was saved with (SAVED_WITHOUT_PIVOT)."""
-        return cls(feature_names, **{"pivot": SAVED_WITHOUT_PIVOT, **settings})
+        """Refuses a folder saved without a pivot (:func:`check_saved_settings`)."""
+        check_saved_settings(settings, str(folder))
+        return cls(feature_names, **settings)
 
     def _reset(self, batch: int) -> None:
         self._limit = np.ones(batch)        # allowed share of the demand, -

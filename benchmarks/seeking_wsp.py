@@ -9,10 +9,12 @@ most 0.05 (training rails: curve_generator.TRAINING_DISTRIBUTION), STOP_RUNS run
 
 The choice, fixed before the first run: among the settings whose slip and slide events, summed over both modes,
 are no more than the conventional rule's on the same episodes, in order of mean utilisation (traction and
-braking), the first whose stopping runs all stop with no more slide events than the conventional rule's; if none
-does, the one that stops the most runs, ties to the highest utilisation. (The stopping test runs down that order
-only as far as the choice.) Prints the table, writes seeking_wsp.json (every figure, the choice) in --out. The
-settings run as Ray tasks, one CPU each (--num-cpus, default the machine's), or in this process (--serial).
+braking), the first whose stopping runs all stop (a run that slides has not stopped); if none does, the one that
+stops the most runs, ties to the highest utilisation; if no setting is within the events, the fewest events,
+ties to the highest utilisation. (The stopping test runs down that order only as far as the choice.)
+
+Prints the table, writes seeking_wsp.json (every figure, the choice) in --out. The settings run as Ray tasks,
+one CPU each (--num-cpus, default the machine's), or in this process (--serial).
 
     python benchmarks/seeking_wsp.py [--episodes 256] [--num-cpus N | --serial] [--out runs/seeking-wsp]
 """
@@ -129,23 +131,26 @@ def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, 
     return [dict(json.loads(key)) for key in safe]
 
 
-def choose(rows: list[dict[str, Any]], reference_events: int, reference_slides: int,
+def choose(rows: list[dict[str, Any]], reference_events: int,
            stopping: Callable[[dict[str, float]], dict[str, Any]]) -> tuple[dict[str, float], dict[str, Any]]:
     """The settings of the module docstring's rule, and the stopping figures it ran (by the settings' JSON).
-    ``rows``: as :func:`ranked`; ``reference_events`` and ``reference_slides``: the conventional rule's validation
-    events (both modes) and stopping-test slides; ``stopping(settings)``: a setting's stopping figures
-    ("stopped_share", "slide_events")."""
+    ``rows``: as :func:`ranked`; ``reference_events``: the conventional rule's validation events (both modes);
+    ``stopping(settings)``: a setting's stopping figures ("stopped_share": a run stopped only without a slide,
+    agents/braking.py)."""
     tested: dict[str, dict[str, Any]] = {}
     for settings in ranked(rows, reference_events):  # down the order until one stops every run
         found = tested[json.dumps(settings, sort_keys=True)] = stopping(settings)
-        if found["stopped_share"] >= 1.0 and found["slide_events"] <= reference_slides:
+        if found["stopped_share"] >= 1.0:
             return settings, tested
-    utilisation: dict[str, float] = {}
+    summary: dict[str, tuple[int, float]] = {}
     for row in rows:
         key = json.dumps(row["settings"], sort_keys=True)
-        utilisation[key] = utilisation.get(key, 0.0) + row["utilisation"]
-    best = max(tested or utilisation, key=lambda key: (tested[key]["stopped_share"] if key in tested else 0.0,
-                                                       utilisation[key]))
+        events, utilisation = summary.get(key, (0, 0.0))
+        summary[key] = (events + row["events"], utilisation + row["utilisation"])
+    if tested:  # within the events, none stops every run: the most stopped, then the highest utilisation
+        best = max(tested, key=lambda key: (tested[key]["stopped_share"], summary[key][1]))
+    else:  # none within the events: the fewest, then the highest utilisation
+        best = min(summary, key=lambda key: (summary[key][0], -summary[key][1]))
     return dict(json.loads(best)), tested
 
 
@@ -202,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
               f"extension {found['stopping_distance_extension']}", flush=True)
         return found
 
-    chosen, stopping = choose(rows, reference_events, reference["stopping"]["slide_events"], stopping_of)
+    chosen, stopping = choose(rows, reference_events, stopping_of)
     lines = ["| share | back | rate | runaway | cut | pivot | traction | braking | events | mean utilisation "
              "| stopped |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]

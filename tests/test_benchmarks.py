@@ -248,7 +248,7 @@ def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp
     assert set(report["reference"]) == {"traction", "braking", "stopping"}
     assert len(report["settings"]["stopping_rails"]) == 1 and report["stopping"]  # the stopping test ran
     events = sum(report["reference"][m]["events"] for m in ("traction", "braking"))
-    chosen, _ = seeking.choose(report["rows"], events, report["reference"]["stopping"]["slide_events"],
+    chosen, _ = seeking.choose(report["rows"], events,
                                lambda settings: report["stopping"][json.dumps(settings, sort_keys=True)])
     assert report["chosen"] == chosen  # the rule, on the rows written
     assert "| reactive-wsp |" in capsys.readouterr().out
@@ -272,27 +272,30 @@ ROWS = _rows((0.1, [("traction", 2, 0.95), ("braking", 2, 0.95)]),   # best, but
 
 
 def _stops(stopped):
-    """A stopping test whose stopped share per share setting is ``stopped``, with no slides where all stop."""
-    return lambda settings: {"stopped_share": stopped[settings["share"]],
-                             "slide_events": 0 if stopped[settings["share"]] == 1.0 else 1}
+    """A stopping test whose stopped share per share setting is ``stopped``."""
+    return lambda settings: {"stopped_share": stopped[settings["share"]]}
 
 
 def test_seeking_wsp_chooses_the_best_utilisation_within_the_conventional_events():
     choose = load_script("seeking_wsp").choose
     every = _stops({0.1: 1.0, 0.2: 1.0, 0.35: 1.0})
-    assert choose(ROWS, 2, 0, every)[0] == {"share": 0.2}
-    assert choose(ROWS, 0, 0, every)[0] == {"share": 0.35}
+    assert choose(ROWS, 2, every)[0] == {"share": 0.2}
+    assert choose(ROWS, 0, every)[0] == {"share": 0.35}
 
 
 def test_seeking_wsp_passes_over_a_setting_that_does_not_stop_every_run():
     choose = load_script("seeking_wsp").choose
-    chosen, tested = choose(ROWS, 2, 0, _stops({0.1: 1.0, 0.2: 0.5, 0.35: 1.0}))
+    chosen, tested = choose(ROWS, 2, _stops({0.1: 1.0, 0.2: 0.5, 0.35: 1.0}))
     assert chosen == {"share": 0.35}
     assert len(tested) == 2  # the stopping test ran down the order only as far as the choice
 
 
 def test_seeking_wsp_without_a_setting_that_stops_takes_the_most_stopped():
     choose = load_script("seeking_wsp").choose
-    assert choose(ROWS, 2, 0, _stops({0.1: 1.0, 0.2: 0.5, 0.35: 0.75}))[0] == {"share": 0.35}
-    # nothing within the events: the stopping test never runs, the highest utilisation
-    assert choose(ROWS, -1, 0, _stops({0.1: 1.0, 0.2: 1.0, 0.35: 1.0}))[0] == {"share": 0.1}
+    assert choose(ROWS, 2, _stops({0.1: 1.0, 0.2: 0.5, 0.35: 0.75}))[0] == {"share": 0.35}
+
+
+def test_seeking_wsp_without_a_setting_within_the_events_takes_the_fewest():
+    choose = load_script("seeking_wsp").choose
+    chosen, tested = choose(ROWS, -1, _stops({0.1: 1.0, 0.2: 1.0, 0.35: 1.0}))
+    assert chosen == {"share": 0.35} and not tested  # 0 events; the stopping test never ran

@@ -29,6 +29,7 @@ from agents.training import build_baseline, train_agent
 from wheelrail_env.envs.config import make_config
 from wheelrail_env.errors import ConfigError
 from wheelrail_env.physics.conditions import creep_curve
+from wheelrail_env.physics.curve_generator import HELDOUT_DISTRIBUTION
 from wheelrail_env.physics.params import WheelsetParams
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
@@ -123,6 +124,12 @@ def test_a_validation_stopping_test_runs_on_one_training_rail():
 def test_a_validation_stopping_test_refuses_a_held_out_rail():
     with pytest.raises(ConfigError, match="C_H"):
         stopping_config(C_H, make_config(model="paper"), speed=8.0, split="train")
+
+
+def test_a_validation_stopping_test_refuses_a_held_out_region_rail():
+    curve = HELDOUT_DISTRIBUTION.sample(1, 0)[0]
+    with pytest.raises(StoppingError, match="held-out region"):
+        stopping_config(curve, make_config(model="paper"), speed=8.0, split="train")
 
 
 def test_a_stopping_test_on_another_split_is_refused():

@@ -150,6 +150,16 @@ def test_a_saved_rule_without_its_settings_is_refused(trained, tmp_path):
         load_agent(folder)
 
 
+def test_a_rule_saved_by_the_earlier_seeking_rule_is_refused(trained, tmp_path):
+    """A base without a pivot: the policy was trained on stop 24's rule, which this one does not reproduce."""
+    folder = trained.save(tmp_path / "residual")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["base"]["pivot"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    with pytest.raises(AgentError, match="pivot"):
+        load_agent(folder)
+
+
 def test_it_asks_for_the_decision_interval_of_its_rule(trained):
     assert trained.required_env_options["decision_interval"] == trained.rule.decision_interval == 0.1
 

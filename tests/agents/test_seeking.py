@@ -10,7 +10,7 @@ import pytest
 from agents import load_agent
 from agents.base import AgentError
 from agents.evaluation import run_traction, traction_metrics
-from agents.seeking import SAVED_WITHOUT_PIVOT, SEEK_FLOOR, SeekingWSP
+from agents.seeking import SEEK_FLOOR, SeekingWSP
 from agents.training import build_baseline
 from wheelrail_env.envs.config import ADHESION_REFERENCE, make_config
 from wheelrail_env.envs.observation import observation_names
@@ -107,12 +107,14 @@ def test_a_setting_too_large_for_a_float_is_refused_on_load(tmp_path):
         load_agent(folder)
 
 
-def test_a_folder_saved_without_a_pivot_keeps_its_fixed_step(tmp_path):
+def test_a_folder_saved_by_the_earlier_rule_is_refused(tmp_path):
+    """Stop 24's settings had no pivot; this rule would not command what that one did."""
     folder = SeekingWSP(NAMES).save(tmp_path / "stop-24")
     record = json.loads((folder / "agent.json").read_text())
     del record["settings"]["pivot"]
     (folder / "agent.json").write_text(json.dumps(record))
-    assert load_agent(folder).pivot == SAVED_WITHOUT_PIVOT == 1.0
+    with pytest.raises(AgentError, match="pivot"):
+        load_agent(folder)
 
 
 def test_it_forgets_at_an_episode_start():
