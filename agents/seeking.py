@@ -48,8 +48,9 @@ decision reaches by ``rate x decision_interval`` of what it holds (20 % with the
 fixed ``rate x decision_interval x pivot`` of the demand (0.14), smaller than stop 24's 0.2 but, at the shares a
 low rail allows (0.15-0.35), 40-90 % of what it holds. A pure proportion (no pivot) climbs back from a cut too
 slowly: validation utilisation fell by 0.06-0.08 (128 episodes per mode). The grid did not hold a fixed step of
-0.14 everywhere (a pivot of 1 at a rate of 1.4), so how much of the fix is the proportion above the pivot and
-how much the smaller step below it is not measured.
+0.14 everywhere (a pivot of 1 at a rate of 1.4). Run after the choice, on the same validation episodes and
+stopping runs, that control gave 0.8918 with 10 events and stopped every run (extension 0.167): on validation the
+smaller step, not the proportion above the pivot, is what brakes to a stop. The choice stands by its rule.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
