@@ -60,7 +60,11 @@ design blind.)
 
 What it cannot do: a step from a high-grip rail to a very low one (0.37 to 0.023 in one validation episode)
 runs the wheel away within two decisions, before any tangent is measured, so it relies on the runaway cut as
-ReactiveWSP does; and it must cross the knee to find it, so it sits on the knee's both sides in turn.
+ReactiveWSP does; and it must cross the knee to find it, so it sits on the knee's both sides in turn. At low
+speed it slips more than the conventional rule: from 6-8 m/s under a high demand (64 validation episodes of the
+training conditions) it slipped 27 times against reactive-wsp's 11 (the peak oracle 7), at 0.842 utilisation
+against 0.803; from 15-30 m/s, 1 against 2. Its settings were chosen on episodes from 15-30 m/s (the
+environment's default).
 """
 
 from __future__ import annotations
