@@ -192,8 +192,9 @@ class SeekingWSP(_Rule):
         knee = rising & ((rise_adhesion <= 0) | (tangent < self.share * reference))
         reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
         raised = np.minimum(1.0, limit + self.rate * self.decision_interval * np.maximum(limit, self.pivot))
-        lowered = np.where(creepage > self.runaway, self.cut * limit, self.back * limit)
-        limit = np.where((creepage > self.runaway) | knee, np.maximum(SEEK_FLOOR, lowered), raised)
+        runaway = creepage > self.runaway
+        lowered = np.maximum(SEEK_FLOOR, np.where(runaway, self.cut, self.back) * limit)
+        limit = np.where(runaway | knee, lowered, raised)
         return limit, reference
 
     def settings(self) -> dict[str, Any]:

@@ -118,14 +118,20 @@ def stopping_figures(settings: dict[str, float] | None, rails: tuple[CreepCurve,
                          for name, rail in found["curves"].items()}}
 
 
-def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, float]]:
-    """The settings whose events summed over the modes are at most ``reference_events``, highest mean
-    utilisation first. ``rows`` hold one entry per setting and mode: its "settings", "utilisation", "events"."""
+def per_setting(rows: list[dict[str, Any]]) -> dict[str, tuple[int, float]]:
+    """(events summed over the modes, mean utilisation) per setting, keyed by the settings' JSON. ``rows`` hold
+    one entry per setting and mode: its "settings", "utilisation" and "events"."""
     by_setting: dict[str, list[dict[str, Any]]] = {}
     for row in rows:
         by_setting.setdefault(json.dumps(row["settings"], sort_keys=True), []).append(row)
-    summary = {key: (sum(r["events"] for r in picked), float(np.mean([r["utilisation"] for r in picked])))
-               for key, picked in by_setting.items()}
+    return {key: (sum(r["events"] for r in picked), float(np.mean([r["utilisation"] for r in picked])))
+            for key, picked in by_setting.items()}
+
+
+def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, float]]:
+    """The settings whose events summed over the modes are at most ``reference_events``, highest mean
+    utilisation first (``rows``: as :func:`per_setting`)."""
+    summary = per_setting(rows)
     safe = sorted((key for key, (events, _) in summary.items() if events <= reference_events),
                   key=lambda key: -summary[key][1])
     return [dict(json.loads(key)) for key in safe]
@@ -134,19 +140,15 @@ def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, 
 def choose(rows: list[dict[str, Any]], reference_events: int,
            stopping: Callable[[dict[str, float]], dict[str, Any]]) -> tuple[dict[str, float], dict[str, Any]]:
     """The settings of the module docstring's rule, and the stopping figures it ran (by the settings' JSON).
-    ``rows``: as :func:`ranked`; ``reference_events``: the conventional rule's validation events (both modes);
-    ``stopping(settings)``: a setting's stopping figures ("stopped_share": a run stopped only without a slide,
-    agents/braking.py)."""
+    ``rows``: as :func:`per_setting`; ``reference_events``: the conventional rule's validation events (both
+    modes); ``stopping(settings)``: a setting's stopping figures ("stopped_share": a run stopped only without a
+    slide, agents/braking.py)."""
     tested: dict[str, dict[str, Any]] = {}
     for settings in ranked(rows, reference_events):  # down the order until one stops every run
         found = tested[json.dumps(settings, sort_keys=True)] = stopping(settings)
         if found["stopped_share"] >= 1.0:
             return settings, tested
-    summary: dict[str, tuple[int, float]] = {}
-    for row in rows:
-        key = json.dumps(row["settings"], sort_keys=True)
-        events, utilisation = summary.get(key, (0, 0.0))
-        summary[key] = (events + row["events"], utilisation + row["utilisation"])
+    summary = per_setting(rows)
     if tested:  # within the events, none stops every run: the most stopped, then the highest utilisation
         best = max(tested, key=lambda key: (tested[key]["stopped_share"], summary[key][1]))
     else:  # none within the events: the fewest, then the highest utilisation
