@@ -97,6 +97,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--models", type=Path, default=MODELS, help="folder of shipped agents (default models/)")
     parser.add_argument("--episodes", type=int, default=256, help="held-out episodes per task (default 256)")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per episode (default 30)")
+    parser.add_argument("--speeds", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                        help="initial speed range of every held-out episode, m/s (default the environment's 15-30); "
+                             "--speeds 6 8 --demand high is a start from low speed")
+    parser.add_argument("--demand", choices=("mixed", "high"), default="mixed",
+                        help="the driver's demand: the environment's mix of coasting, moderate and high phases "
+                             "(default), or high throughout")
     parser.add_argument("--seed", type=int, default=EVALUATION_SEED,
                         help=f"first seed of the held-out episodes (default {EVALUATION_SEED}, fixed so that every "
                              f"evaluation sees the same episodes; below {RUN_BLOCKS_START}, where the training and "
@@ -408,6 +414,14 @@ def main(argv: list[str] | None = None) -> int:
             raise WheelrailError(f"--episodes must be at least 1, got {args.episodes}")
         evaluation_block(args.seed, seeds_consumed(args.episodes, 256))  # never a training or validation seed
         options: dict[str, Any] = {"split": "heldout", "episode_seconds": args.seconds}
+        if args.speeds is not None:
+            least = make_config().min_speed  # an episode ends below it
+            if not least < args.speeds[0] <= args.speeds[1]:
+                raise WheelrailError(f"--speeds LOW HIGH needs {least:g} < LOW <= HIGH (m/s: an episode ends below "
+                                     f"{least:g} m/s), got {args.speeds[0]:g} {args.speeds[1]:g}")
+            options["speed_range"] = tuple(args.speeds)
+        if args.demand == "high":
+            options["demand_mix"] = (0.0, 0.0, 1.0)
         if args.curves is not None and args.heldout != "paper":
             raise WheelrailError("--curves FILE and --heldout region are two held-out sets: give one")
         heldout_set = "file" if args.curves is not None else args.heldout
@@ -466,6 +480,7 @@ def main(argv: list[str] | None = None) -> int:
             _write_csv(traction, run.path / "traction.csv")
             _write_csv(braking, run.path / "braking.csv")
             settings = {"episodes": args.episodes, "seconds": args.seconds, "seed": args.seed,
+                        "speed_range": list(config.speed_range), "demand_mix": list(config.demand_mix),
                         "curves": _heldout_text(heldout_set, args.curves), "heldout_set": heldout_set,
                         "stopping_episodes": args.stopping_episodes, "stopping_speed": args.stopping_speed,
                         "agents": {name: agent.describe() for name, agent in agents.items()}}

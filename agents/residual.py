@@ -42,7 +42,7 @@ from wheelrail_env.envs.config import make_config
 from .base import AGENT_FILE, Agent, AgentError
 from .braking import PPOBraking
 from .policies import PPOTraction, env_feature_names
-from .seeking import SeekingWSP, check_saved_settings
+from .seeking import SeekingWSP, saved_settings
 
 #: Largest correction of the rule's share of the demand the policy can make, -: half the demand either way.
 RESIDUAL_SCALE = 0.5
@@ -63,11 +63,9 @@ def rule_share(rule: SeekingWSP, observations: np.ndarray, start: np.ndarray) ->
 def base_rule(feature_names: tuple[str, ...], env_options: Mapping[str, Any],
               settings: Mapping[str, Any] | None = None) -> SeekingWSP:
     """The seeking rule a residual policy corrects: ``settings`` (None: agents/seeking.py's chosen ones; saved
-    settings without a pivot are refused, :func:`agents.seeking.check_saved_settings`) at the decision interval of
-    ``env_options``."""
-    if settings is not None:
-        check_saved_settings(settings, "the base rule's settings")
-    settings = dict(settings or {})
+    settings as :func:`agents.seeking.saved_settings` reads them: without a pivot refused, without a reach_speed
+    reaching alike at every speed) at the decision interval of ``env_options``."""
+    settings = {} if settings is None else saved_settings(settings, "the base rule's settings")
     settings.setdefault("decision_interval", make_config(**env_options).decision_interval)
     return SeekingWSP(feature_names, **settings)
 

@@ -29,8 +29,10 @@ share ``L`` of the demand (1 at an episode's start):
 * the axle creepage above ``runaway`` (the wheel runs away past any peak): ``L <- max(FLOOR, cut x L)``;
 * else, the knee (the creepage rose and the torque did not, or the tangent fell below ``share x k``):
   ``L <- max(FLOOR, back x L)``, a small step back below the knee;
-* else ``L <- min(1, L + rate x decision_interval x max(L, pivot))``: reach for more, in proportion to what it
-  holds above the ``pivot`` share, by a fixed step below it (a pivot of 1 is a fixed step everywhere).
+* else ``L <- min(1, L + g(v) x rate x decision_interval x max(L, pivot))``: reach for more, in proportion to
+  what it holds above the ``pivot`` share, by a fixed step below it (a pivot of 1 is a fixed step everywhere),
+  and in proportion to the speed below ``reach_speed``: ``g(v) = min(1, max(v, MIN_SPEED) / reach_speed)`` with
+  ``v`` the measured speed (``speed_ratio``), m/s; a ``reach_speed`` of 0 reaches alike at every speed.
 
 Why a tangent relative to the rail's own, and not a tangent in adhesion per creepage: an absolute threshold
 would carry a slope in the settings, and initial slopes run from about 6 (a soft third-body layer) to Kalker's
@@ -39,18 +41,25 @@ as long as the creepage steps stay above ``min_rise`` and the creepage below ``r
 Tangents are differences of signed creepages, so the speed reference's error (a creepage offset up to 0.5 %)
 drops out on either side of zero; only the runaway test reads the offset, as ReactiveWSP's threshold does.
 
-Why the reach is proportional: the share a rail allows runs from 1 down to a tenth of the demand (a brake of
-0.15 on a rail of 0.02), and a fixed step of the demand crosses a low knee in one decision after a cut. With a
-fixed step of 0.2 of the demand a decision (stop 24's settings), braking from 20 m/s to 5 m/s slid in 6 of 16
-validation stopping runs on low-adhesion training rails (held out, in all 16 on C_H): at low speed a given
-wheel-speed error is a larger creepage, and the wheel runs away before a tangent is measured. Above the pivot a
-decision reaches by ``rate x decision_interval`` of what it holds (20 % with the chosen settings); below it, by a
-fixed ``rate x decision_interval x pivot`` of the demand (0.14), smaller than stop 24's 0.2 but, at the shares a
-low rail allows (0.15-0.35), 40-90 % of what it holds. A pure proportion (no pivot) climbs back from a cut too
-slowly: validation utilisation fell by 0.06-0.08 (128 episodes per mode). The grid did not hold a fixed step of
-0.14 everywhere (a pivot of 1 at a rate of 1.4). Run after the choice, on the same validation episodes and
-stopping runs, that control gave 0.8918 with 10 events and stopped every run (extension 0.167): on validation the
-smaller step, not the proportion above the pivot, is what brakes to a stop. The choice stands by its rule.
+How far it reaches, and why it slows with the speed. The share a rail allows runs from 1 down to a tenth of the
+demand (a brake of 0.15 on a rail of 0.02), and a step of the demand can cross a low knee in one decision after a
+cut. Past the knee the torque the rail does not take spins the wheelset up, and the creepage grows at about
+``r_o^2 dF / (I v)``: the wheel's rotation ``I dω/dt = T - r_o F`` (the paper's eqs. (8)-(9), with the excess
+``dF`` of the drive's force over the creep force) seen through the creepage ``(r_o ω - v) / v`` of its eq.
+(1), which divides by the speed ``v``. A step that a train at 25 m/s catches with the runaway cut runs a wheel at
+7 m/s past the slip limit within one decision. So below ``reach_speed`` the reach is in proportion to the speed,
+which keeps the creepage one step can add about the same at every speed.
+
+The history of that choice, all on validation (training conditions). Stop 24's rule reached by a fixed 0.2 of
+the demand at every speed; braking from 20 to 5 m/s it slid in 6 of 16 validation stopping runs on low-adhesion
+training rails (held out, in all 16 on C_H). Stop 25 reached in proportion to the share above a pivot (0.7) and
+stopped every run, but a control with a fixed smaller step (0.14) did as well, and from 6-8 m/s in traction
+under a high demand it slipped 27 times in 64 episodes against reactive-wsp's 11: both pointed at the speed,
+not the share. Stop 26's grid added ``reach_speed`` (0, off, to 30 m/s) and a low-speed validation part, and
+chose a pivot of 1 (a fixed step again, 0.2 of the demand at 20 m/s and above, 0.05 at 5 m/s) with a reach
+speed of 20 m/s. On the same 64 low-speed episodes it slipped 10 times against reactive-wsp's 11 (stop 25's
+rule: 27), at 0.846 utilisation against 0.803 (see the settings below): at low speed it is now about as safe as
+the conventional rule, not safer.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
@@ -60,11 +69,7 @@ design blind.)
 
 What it cannot do: a step from a high-grip rail to a very low one (0.37 to 0.023 in one validation episode)
 runs the wheel away within two decisions, before any tangent is measured, so it relies on the runaway cut as
-ReactiveWSP does; and it must cross the knee to find it, so it sits on the knee's both sides in turn. At low
-speed it slips more than the conventional rule: from 6-8 m/s under a high demand (64 validation episodes of the
-training conditions) it slipped 27 times against reactive-wsp's 11 (the peak oracle 7), at 0.842 utilisation
-against 0.803; from 15-30 m/s, 1 against 2. Its settings were chosen on episodes from 15-30 m/s (the
-environment's default).
+ReactiveWSP does; and it must cross the knee to find it, so it sits on the knee's both sides in turn.
 """
 
 from __future__ import annotations
@@ -76,19 +81,21 @@ from typing import Any, Mapping
 import numpy as np
 
 from wheelrail_env.envs.config import ADHESION_REFERENCE
+from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED
 
 from .base import Agent, AgentError, as_batch, episode_mask, finite_number
 from .wsp import _Rule
 
-#: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` on 256
-#: validation episodes of the training conditions per task (seeds from 10,100,000), traction and braking, and on
-#: 16 validation stopping runs on low-adhesion training rails, by the rule fixed before it ran: among settings
-#: with no more slip and slide events (summed over both tasks) than the conventional protection on the same
-#: episodes (reactive-wsp: 0.8408 / 5 traction, 0.8428 / 12 braking), the highest mean utilisation whose stopping
-#: runs all stop. Chosen, of 48 settings (the pivot below with them): traction 0.8913 / 1 event, braking 0.8901 /
-#: 10; every stopping run stopped, extension 0.167 against reactive-wsp's 0.205 (2-core AMD EPYC, 444 s on Ray).
-#: The two settings above it by utilisation have a pivot of 1 (a fixed step) and slid in 6 of the 16 stopping
-#: runs. Its share (0.7) is the grid's largest; a rate of 4 adds 30-120 events.
+#: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` (stop 26) on
+#: validation episodes of the training conditions (seeds from 10,100,000): 256 traction and 256 braking from
+#: 15-30 m/s, 128 traction from 6-8 m/s under a high demand; and on 16 validation stopping runs on low-adhesion
+#: training rails, by the rule fixed before it ran: among settings with no more slip and slide events (summed over
+#: the three parts) than the conventional protection on the same episodes (reactive-wsp: 0.8408 / 5 traction,
+#: 0.8428 / 12 braking, 0.8132 / 28 low-speed), the highest mean utilisation whose stopping runs all stop.
+#: Chosen, of 72 settings: traction 0.8923 / 2 events, braking 0.8918 / 6, low-speed 0.8539 / 24 (32 events
+#: against 45); every stopping run stopped, extension 0.165 against reactive-wsp's 0.205 (2-core AMD EPYC, 833 s
+#: on Ray). Stop 25's settings (a pivot of 0.7, no reach speed) gave 0.8913 / 1, 0.8901 / 10 and 0.8492 / 55.
+#: A rate of 3 with a pivot of 1 slips more (33-153 events); a share of 0.85 ranks below 0.7.
 SEEK_SHARE = 0.7
 SEEK_BACK = 0.9
 SEEK_RATE = 2.0
@@ -102,18 +109,24 @@ SEEK_MIN_RISE = 0.0005
 #: Least allowed share of the demand, -: keeps the proportional reach from stalling after repeated cuts (an
 #: assumption, below the least share any training condition asks for: a peak of 0.02 under a demand of 0.45).
 SEEK_FLOOR = 0.01
-#: The share below which the reach is a fixed step (see the module docstring), -: chosen with the settings above.
-SEEK_PIVOT = 0.7
+#: The share below which the reach is a fixed step (see the module docstring), -: chosen with the settings above
+#: (1: a fixed step at every share).
+SEEK_PIVOT = 1.0
+#: The speed below which the reach is in proportion to the speed (see the module docstring), m/s: chosen with the
+#: settings above; 0 reaches alike at every speed (stop 25's rule: settings saved without it load as 0).
+SEEK_REACH_SPEED = 20.0
 
 
-def check_saved_settings(settings: Mapping[str, Any], where: str) -> None:
-    """Raise AgentError for saved settings without a ``pivot``: they come from the rule of stop 24, which read
-    creepage magnitudes and reached by a fixed step; this rule, given the same numbers, commands otherwise, so
-    loading them would not reproduce what was saved or trained."""
+def saved_settings(settings: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """The keyword arguments that reproduce a saved rule's ``settings``: a ``reach_speed`` of 0 where they have
+    none (stop 25's rule reached alike at every speed). Raise AgentError for settings without a ``pivot``: they
+    come from the rule of stop 24, which read creepage magnitudes and reached by a fixed step; this rule, given
+    the same numbers, commands otherwise, so loading them would not reproduce what was saved or trained."""
     if "pivot" not in settings:
         raise AgentError(f"{where}: seeking-wsp settings without a 'pivot' were saved by an earlier rule (creepage "
                          "magnitudes, a fixed reach) that this version does not reproduce; save it again (train.py "
                          "--agent seeking-wsp) or retrain the policy on this rule")
+    return {"reach_speed": 0.0, **settings}
 
 
 class SeekingWSP(_Rule):
@@ -125,21 +138,25 @@ class SeekingWSP(_Rule):
     def __init__(self, feature_names: tuple[str, ...], share: float = SEEK_SHARE, back: float = SEEK_BACK,
                  rate: float = SEEK_RATE, runaway: float = SEEK_RUNAWAY, cut: float = SEEK_CUT,
                  memory: float = SEEK_MEMORY, min_rise: float = SEEK_MIN_RISE, pivot: float = SEEK_PIVOT,
-                 decision_interval: float = 0.1) -> None:
+                 reach_speed: float = SEEK_REACH_SPEED, decision_interval: float = 0.1) -> None:
         super().__init__(feature_names)
         values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
-                  "min_rise": min_rise, "pivot": pivot, "decision_interval": decision_interval}
+                  "min_rise": min_rise, "pivot": pivot, "reach_speed": reach_speed,
+                  "decision_interval": decision_interval}
         for name, value in values.items():
             if not finite_number(value):
                 raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
         if not (0 < share < 1 and 0 < back < 1 and 0 < cut < 1 and rate > 0 and runaway > 0 and memory > 0
-                and min_rise > 0 and 0 < pivot <= 1 and decision_interval > 0):
-            raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 < cut < 1, 0 < pivot <= 1 "
-                             "and rate, "
+                and min_rise > 0 and 0 < pivot <= 1 and reach_speed >= 0 and decision_interval > 0):
+            raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 < cut < 1, 0 < pivot <= 1, "
+                             "reach_speed >= 0 and rate, "
                              f"runaway, memory, min_rise, decision_interval > 0; got {values}")
         self.share, self.back, self.rate, self.runaway = float(share), float(back), float(rate), float(runaway)
         self.cut, self.memory, self.min_rise, self.pivot = float(cut), float(memory), float(min_rise), float(pivot)
-        self.decision_interval = float(decision_interval)
+        self.reach_speed, self.decision_interval = float(reach_speed), float(decision_interval)
+        self._speed = self.feature_names.index("speed_ratio") if "speed_ratio" in self.feature_names else None
+        if self._speed is None and self.reach_speed > 0:
+            raise AgentError(f"{self.kind} with a reach_speed reads the measured speed_ratio; the observation lacks it")
         self._torque = self.feature_names.index("torque_ratio") if "torque_ratio" in self.feature_names else None
         if self._torque is None:
             raise AgentError(f"{self.kind} reads the drive's torque_ratio; the observation lacks it")
@@ -148,9 +165,8 @@ class SeekingWSP(_Rule):
     @classmethod
     def _from_record(cls, folder: Path, feature_names: tuple[str, ...], settings: dict[str, Any],
                      files: Mapping[str, bytes]) -> Agent:
-        """Refuses a folder saved without a pivot (:func:`check_saved_settings`)."""
-        check_saved_settings(settings, str(folder))
-        return cls(feature_names, **settings)
+        """The rule as saved (:func:`saved_settings`: a folder without a pivot is refused)."""
+        return cls(feature_names, **saved_settings(settings, str(folder)))
 
     def _reset(self, batch: int) -> None:
         self._limit = np.ones(batch)        # allowed share of the demand, -
@@ -170,34 +186,47 @@ class SeekingWSP(_Rule):
         torque_ratio = values[:, self._torque].astype(np.float64)
         creepage = 0.5 * (values[:, self._left] + values[:, self._right]).astype(np.float64) / 100.0
         demand = values[:, self._demand].astype(np.float64)
+        speed = (values[:, self._speed].astype(np.float64) * MAX_SPEED if self._speed is not None
+                 else np.full(batch, np.inf))
         self._direction[start] = 1.0
         self._direction = np.where(demand != 0, np.sign(demand), self._direction)
         d = self._direction  # differences of this decision's and the last, signed in the demand's direction
         self._limit, self._reference = self.update(
             self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
-            d * (creepage - self._creepage), d * creepage)
+            d * (creepage - self._creepage), d * creepage, speed)
         self._limit[start], self._reference[start] = 1.0, 0.0
         self._torque_ratio, self._creepage = torque_ratio, creepage
         actions = self._action(self._limit)
         return actions[0] if single else actions
 
     def update(self, limit: np.ndarray, reference: np.ndarray, rise_adhesion: np.ndarray,
-               rise_creepage: np.ndarray, creepage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               rise_creepage: np.ndarray, creepage: np.ndarray,
+               speed: np.ndarray | float = math.inf) -> tuple[np.ndarray, np.ndarray]:
         """The next allowed share of the demand and reference tangent (B,) after a decision whose adhesion in use
         and axle creepage rose by ``rise_adhesion`` and ``rise_creepage`` (-) to an axle creepage ``creepage``
-        (-), all signed in the demand's direction: the rule of the module docstring."""
+        (-), all signed in the demand's direction, at a measured speed ``speed`` (m/s): the rule of the module
+        docstring."""
         rising = rise_creepage > self.min_rise
         tangent = rise_adhesion / np.where(rising, rise_creepage, 1.0)
         reference = reference * math.exp(-self.decision_interval / self.memory)
         knee = rising & ((rise_adhesion <= 0) | (tangent < self.share * reference))
         reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
-        raised = np.minimum(1.0, limit + self.rate * self.decision_interval * np.maximum(limit, self.pivot))
+        raised = np.minimum(1.0, limit + self.reach_scale(speed) * self.rate * self.decision_interval
+                            * np.maximum(limit, self.pivot))
         runaway = creepage > self.runaway
         lowered = np.maximum(SEEK_FLOOR, np.where(runaway, self.cut, self.back) * limit)
         limit = np.where(runaway | knee, lowered, raised)
         return limit, reference
 
+    def reach_scale(self, speed: np.ndarray | float) -> np.ndarray:
+        """g(v) of the module docstring, -: the reach's share at measured speed ``speed`` (m/s), in proportion
+        to the speed below ``reach_speed`` (held at MIN_SPEED's below the plant's lowest speed), 1 above it or
+        where ``reach_speed`` is 0."""
+        if self.reach_speed == 0:
+            return np.ones_like(np.asarray(speed, dtype=np.float64))
+        return np.minimum(1.0, np.maximum(speed, MIN_SPEED) / self.reach_speed)
+
     def settings(self) -> dict[str, Any]:
         return {"share": self.share, "back": self.back, "rate": self.rate, "runaway": self.runaway, "cut": self.cut,
                 "memory": self.memory, "min_rise": self.min_rise, "pivot": self.pivot,
-                "decision_interval": self.decision_interval}
+                "reach_speed": self.reach_speed, "decision_interval": self.decision_interval}

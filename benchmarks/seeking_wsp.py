@@ -1,15 +1,19 @@
 """Choose the adhesion-seeking protection's settings (agents/seeking.py) on validation episodes of the training
-conditions, traction and braking, and on validation stopping runs on low-adhesion training rails.
+conditions (traction, braking, and traction from a low speed) and on validation stopping runs on low-adhesion
+training rails.
 
-Every setting of the grid, and the conventional protection (reactive-wsp) as the reference, drives --episodes
-episodes of run seed 0's validation block (agents/seeds.py: training conditions, never a held-out curve) in
-each mode. Then the stopping test (agents/braking.py, EN 15595's form: 20 to 5 m/s under a brake of 0.15) runs on
-the first STOP_RAILS rails of the training distribution's draws from the same block's first seed whose peak is at
-most 0.05 (training rails: curve_generator.TRAINING_DISTRIBUTION), STOP_RUNS runs each.
+Every setting of the grid, and the conventional protection (reactive-wsp) as the reference, drives episodes of
+run seed 0's validation block (agents/seeds.py: training conditions, never a held-out curve) in three parts
+(PARTS): --episodes episodes in each mode, traction and braking, as the environment draws them (15-30 m/s); and
+half as many in traction from LOW_SPEEDS (6-8 m/s) under a high demand, where a wheel runs away within one
+decision (the low-speed part, added in stop 26 with the reach_speed setting). Then the stopping test
+(agents/braking.py, EN 15595's form: 20 to 5 m/s under a brake of 0.15) runs on the first STOP_RAILS rails of
+the training distribution's draws from the same block's first seed whose peak is at most 0.05 (training rails:
+curve_generator.TRAINING_DISTRIBUTION), STOP_RUNS runs each.
 
-The choice, fixed before the first run: among the settings whose slip and slide events, summed over both modes,
-are no more than the conventional rule's on the same episodes, in order of mean utilisation (traction and
-braking), the first whose stopping runs all stop (a run that slides has not stopped); if none does, the one that
+The choice, fixed before the first run: among the settings whose slip and slide events, summed over the three
+parts, are no more than the conventional rule's on the same episodes, in order of mean utilisation (of the three
+parts), the first whose stopping runs all stop (a run that slides has not stopped); if none does, the one that
 stops the most runs, ties to the highest utilisation; if no setting is within the events, the fewest events,
 ties to the highest utilisation. (The stopping test runs down that order only as far as the choice.)
 
@@ -47,21 +51,33 @@ from wheelrail_env.physics.creep import CreepCurve  # noqa: E402
 from wheelrail_env.physics.curve_generator import TRAINING_DISTRIBUTION  # noqa: E402
 
 #: The grids, searched as one (their union): the tangent's share of the rail's own that marks the knee, the step
-#: back, the reach (1/s), the runaway creepage and its cut, and the pivot of the reach (a pivot of 1 is stop 24's
-#: additive reach; below 1 the reach is in proportion to the share above the pivot). The memory (3 s) and the
-#: least rise (0.05 %) are fixed. The grid is centred on stop 24's choice (share 0.5, back 0.9, rate 2, runaway
-#: 5 %, cut 0.25), whose rate was its grid's largest: here the rate goes to 4.
-GRIDS = ({"share": (0.35, 0.5, 0.7), "back": (0.8, 0.9), "rate": (2.0, 4.0), "runaway": (0.05,), "cut": (0.25,),
-          "pivot": (0.35, 0.5, 0.7, 1.0)},)
+#: back, the reach (1/s), the runaway creepage and its cut, the pivot of the reach (a pivot of 1 is a fixed step;
+#: below 1 the reach is in proportion to the share above the pivot) and the reach speed (m/s: below it the reach
+#: is in proportion to the speed; 0, stop 25's rule, reaches alike at every speed). The memory (3 s) and the least
+#: rise (0.05 %) are fixed. The grid is centred on stop 25's choice (share 0.7, back 0.9, rate 2, pivot 0.7,
+#: runaway 5 %, cut 0.25), whose share was its grid's largest: here the share goes to 0.85. Stop 25's grid held
+#: shares 0.35-0.7, backs 0.8-0.9, rates 2-4 and pivots 0.35-1: a back of 0.8 and a rate of 4 ranked below.
+GRIDS = ({"share": (0.7, 0.85), "back": (0.9,), "rate": (2.0, 3.0), "runaway": (0.05,), "cut": (0.25,),
+          "pivot": (0.5, 0.7, 1.0), "reach_speed": (0.0, 10.0, 15.0, 20.0, 25.0, 30.0)},)
 #: The stopping test's rails and runs per rail (see the module docstring).
 STOP_RAILS = 8
 STOP_RUNS = 2
 #: Draws of the training distribution searched for STOP_RAILS low-adhesion rails.
 STOP_DRAWS = 400
-MODES = ("traction", "braking")
+#: The low-speed part's initial speeds, m/s (the environment's speed_range; its episodes are half --episodes).
+LOW_SPEEDS = (6.0, 8.0)
+#: The validation parts (see the module docstring), each with its mode.
+PARTS = {"traction": "traction", "braking": "braking", "low-speed": "traction"}
 
 
-SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot")
+SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed")
+
+
+def part_config(part: str) -> Any:
+    """The environment configuration of validation part ``part`` (a key of :data:`PARTS`)."""
+    if part == "low-speed":
+        return make_config(mode="traction", speed_range=LOW_SPEEDS, demand_mix=(0.0, 0.0, 1.0))
+    return make_config(mode=PARTS[part])
 
 
 def settings_grid(grids: tuple[dict[str, tuple[float, ...]], ...] | None = None) -> list[dict[str, float]]:
@@ -95,14 +111,16 @@ def _agent(settings: dict[str, float] | None, mode: str) -> Any:
 
 
 def validation_figures(settings: dict[str, float] | None, episodes: int, first: int) -> dict[str, dict[str, Any]]:
-    """Per mode, the utilisation, slip or slide events and beyond-peak share of ``settings`` (None: the
-    conventional rule) on ``episodes`` validation episodes from seed ``first``."""
+    """Per validation part, the utilisation, slip or slide events and beyond-peak share of ``settings`` (None:
+    the conventional rule) on ``episodes`` validation episodes from seed ``first`` (the low-speed part: half as
+    many, at least 1)."""
     single_thread()
     figures = {}
-    for mode in MODES:
-        config = make_config(mode=mode)
-        found = traction_metrics(run_traction(_agent(settings, mode), episodes, first, config), config)
-        figures[mode] = {"utilisation": found["utilisation"], "events": found["slip_events"],
+    for part, mode in PARTS.items():
+        config = part_config(part)
+        count = max(1, episodes // 2) if part == "low-speed" else episodes
+        found = traction_metrics(run_traction(_agent(settings, mode), count, first, config), config)
+        figures[part] = {"utilisation": found["utilisation"], "events": found["slip_events"],
                          "beyond_peak_share": found["beyond_peak_share"]}
     return figures
 
@@ -119,8 +137,8 @@ def stopping_figures(settings: dict[str, float] | None, rails: tuple[CreepCurve,
 
 
 def per_setting(rows: list[dict[str, Any]]) -> dict[str, tuple[int, float]]:
-    """(events summed over the modes, mean utilisation) per setting, keyed by the settings' JSON. ``rows`` hold
-    one entry per setting and mode: its "settings", "utilisation" and "events"."""
+    """(events summed over the parts, mean utilisation) per setting, keyed by the settings' JSON. ``rows`` hold
+    one entry per setting and validation part: its "settings", "utilisation" and "events"."""
     by_setting: dict[str, list[dict[str, Any]]] = {}
     for row in rows:
         by_setting.setdefault(json.dumps(row["settings"], sort_keys=True), []).append(row)
@@ -129,7 +147,7 @@ def per_setting(rows: list[dict[str, Any]]) -> dict[str, tuple[int, float]]:
 
 
 def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, float]]:
-    """The settings whose events summed over the modes are at most ``reference_events``, highest mean
+    """The settings whose events summed over the parts are at most ``reference_events``, highest mean
     utilisation first (``rows``: as :func:`per_setting`)."""
     summary = per_setting(rows)
     safe = sorted((key for key, (events, _) in summary.items() if events <= reference_events),
@@ -140,8 +158,8 @@ def ranked(rows: list[dict[str, Any]], reference_events: int) -> list[dict[str, 
 def choose(rows: list[dict[str, Any]], reference_events: int,
            stopping: Callable[[dict[str, float]], dict[str, Any]]) -> tuple[dict[str, float], dict[str, Any]]:
     """The settings of the module docstring's rule, and the stopping figures it ran (by the settings' JSON).
-    ``rows``: as :func:`per_setting`; ``reference_events``: the conventional rule's validation events (both
-    modes); ``stopping(settings)``: a setting's stopping figures ("stopped_share": a run stopped only without a
+    ``rows``: as :func:`per_setting`; ``reference_events``: the conventional rule's validation events (every
+    part); ``stopping(settings)``: a setting's stopping figures ("stopped_share": a run stopped only without a
     slide, agents/braking.py)."""
     tested: dict[str, dict[str, Any]] = {}
     for settings in ranked(rows, reference_events):  # down the order until one stops every run
@@ -158,7 +176,8 @@ def choose(rows: list[dict[str, Any]], reference_events: int,
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--episodes", type=int, default=256, help="validation episodes per mode (default 256)")
+    parser.add_argument("--episodes", type=int, default=256,
+                        help="validation episodes per mode (default 256; the low-speed part: half)")
     parser.add_argument("--num-cpus", type=int, default=None, help="Ray's CPUs (default: the machine's)")
     parser.add_argument("--serial", action="store_true", help="run everything in this process, without Ray")
     parser.add_argument("--out", type=Path, default=Path("runs/seeking-wsp"))
@@ -198,9 +217,9 @@ def main(argv: list[str] | None = None) -> int:
     reference_stop = submit(stopping_figures, None, rails, first)
     figures = get([submit(validation_figures, s, args.episodes, first) for s in [None, *grid]])
     reference = figures[0]
-    rows = [{"mode": mode, "settings": settings, **found[mode]} for settings, found in zip(grid, figures[1:])
-            for mode in MODES]
-    reference_events = sum(r["events"] for r in reference.values())
+    rows = [{"part": part, "settings": settings, **found[part]} for settings, found in zip(grid, figures[1:])
+            for part in PARTS]
+    reference_events = sum(reference[part]["events"] for part in PARTS)
     reference["stopping"] = get(reference_stop)
 
     def stopping_of(settings: dict[str, float]) -> dict[str, Any]:
@@ -210,27 +229,27 @@ def main(argv: list[str] | None = None) -> int:
         return found
 
     chosen, stopping = choose(rows, reference_events, stopping_of)
-    lines = ["| share | back | rate | runaway | cut | pivot | traction | braking | events | mean utilisation "
-             "| stopped |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| " + " | ".join(SETTINGS) + " | " + " | ".join(PARTS) + " | events | mean utilisation | stopped |",
+             "|" + "---|" * (len(SETTINGS) + len(PARTS) + 3)]
     for settings in grid:
-        picked = {r["mode"]: r for r in rows if r["settings"] == settings}
+        picked = {r["part"]: r for r in rows if r["settings"] == settings}
         tested = stopping.get(json.dumps(settings, sort_keys=True))
         mark = " (chosen)" if settings == chosen else ""
         lines.append("| " + " | ".join(f"{settings[k]:g}" for k in SETTINGS) + " | "
-                     + " | ".join(f"{picked[m]['utilisation']:.4f} / {picked[m]['events']}" for m in MODES)
-                     + f" | {sum(picked[m]['events'] for m in MODES)} | "
-                     f"{np.mean([picked[m]['utilisation'] for m in MODES]):.4f}{mark} | "
+                     + " | ".join(f"{picked[m]['utilisation']:.4f} / {picked[m]['events']}" for m in PARTS)
+                     + f" | {sum(picked[m]['events'] for m in PARTS)} | "
+                     f"{np.mean([picked[m]['utilisation'] for m in PARTS]):.4f}{mark} | "
                      + (f"{tested['stopped_share']:.3f}" if tested else "") + " |")
-    lines.append("| reactive-wsp | | | | | | " + " | ".join(
-        f"{reference[m]['utilisation']:.4f} / {reference[m]['events']}" for m in MODES)
-        + f" | {reference_events} | {np.mean([reference[m]['utilisation'] for m in MODES]):.4f} | "
+    lines.append("| reactive-wsp " + "| " * len(SETTINGS) + " | ".join(
+        f"{reference[m]['utilisation']:.4f} / {reference[m]['events']}" for m in PARTS)
+        + f" | {reference_events} | {np.mean([reference[m]['utilisation'] for m in PARTS]):.4f} | "
         f"{reference['stopping']['stopped_share']:.3f} |")
     print("\nvalidation (training conditions): utilisation / slip or slide events; stopped share of the stopping "
           "runs on low-adhesion training rails\n" + "\n".join(lines))
     print(f"\nchosen: {chosen}")
     report = {"settings": {"episodes": args.episodes, "first_seed": first, "grids": GRIDS, "memory": SEEK_MEMORY,
-                           "min_rise": SEEK_MIN_RISE, "stopping_rails": [c.name for c in rails],
+                           "min_rise": SEEK_MIN_RISE, "low_speeds": LOW_SPEEDS,
+                           "stopping_rails": [c.name for c in rails],
                            "stopping_runs": STOP_RUNS},
               "reference": reference, "rows": rows, "stopping": stopping, "chosen": chosen,
               "seconds": time.perf_counter() - started}

@@ -235,19 +235,21 @@ def test_slip_guard_chooses_the_fewest_events_then_the_highest_utilisation():
 def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp_path, capsys, monkeypatch):
     seeking = load_script("seeking_wsp")
     monkeypatch.setattr(seeking, "GRIDS", ({"share": (0.2, 0.35), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
-                                            "cut": (0.5,), "pivot": (0.5,)},
+                                            "cut": (0.5,), "pivot": (0.5,), "reach_speed": (20.0,)},
                                            {"share": (0.35,), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
-                                            "cut": (0.5,), "pivot": (0.5,)}))  # a repeated setting: run once
+                                            "cut": (0.5,), "pivot": (0.5,), "reach_speed": (20.0,)}))
+    # a repeated setting: run once
     monkeypatch.setattr(seeking, "STOP_RAILS", 1)
     monkeypatch.setattr(seeking, "STOP_RUNS", 1)
     out = tmp_path / "seeking"
     assert seeking.main(["--episodes", "1", "--serial", "--out", str(out)]) == 0
     report = json.loads((out / "seeking_wsp.json").read_text())
-    assert [(r["mode"], r["settings"]["share"]) for r in report["rows"]] == [
-        ("traction", 0.2), ("braking", 0.2), ("traction", 0.35), ("braking", 0.35)]
-    assert set(report["reference"]) == {"traction", "braking", "stopping"}
+    assert [(r["part"], r["settings"]["share"]) for r in report["rows"]] == [
+        ("traction", 0.2), ("braking", 0.2), ("low-speed", 0.2), ("traction", 0.35), ("braking", 0.35),
+        ("low-speed", 0.35)]
+    assert set(report["reference"]) == {"traction", "braking", "low-speed", "stopping"}
     assert len(report["settings"]["stopping_rails"]) == 1 and report["stopping"]  # the stopping test ran
-    events = sum(report["reference"][m]["events"] for m in ("traction", "braking"))
+    events = sum(report["reference"][m]["events"] for m in ("traction", "braking", "low-speed"))
     chosen, _ = seeking.choose(report["rows"], events,
                                lambda settings: report["stopping"][json.dumps(settings, sort_keys=True)])
     assert report["chosen"] == chosen  # the rule, on the rows written
@@ -262,7 +264,7 @@ def test_seeking_wsp_stopping_rails_are_low_adhesion_training_draws():
 
 
 def _rows(*entries):
-    return [{"settings": {"share": share}, "mode": mode, "events": events, "utilisation": utilisation}
+    return [{"settings": {"share": share}, "part": mode, "events": events, "utilisation": utilisation}
             for share, per_mode in entries for mode, events, utilisation in per_mode]
 
 
@@ -299,3 +301,8 @@ def test_seeking_wsp_without_a_setting_within_the_events_takes_the_fewest():
     choose = load_script("seeking_wsp").choose
     chosen, tested = choose(ROWS, -1, _stops({0.1: 1.0, 0.2: 1.0, 0.35: 1.0}))
     assert chosen == {"share": 0.35} and not tested  # 0 events; the stopping test never ran
+
+
+def test_seeking_wsp_low_speed_part_starts_slow_under_a_high_demand():
+    config = load_script("seeking_wsp").part_config("low-speed")
+    assert config.mode == "traction" and config.speed_range == (6.0, 8.0) and config.demand_mix == (0.0, 0.0, 1.0)

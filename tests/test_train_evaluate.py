@@ -243,3 +243,19 @@ def test_a_continuous_estimate_refuses_the_previous_answer_option(tmp_path):
     with pytest.raises(AgentError, match="action_type='discrete'"):
         train_agent("ppo", tmp_path / "ppo", env_options={"observe_previous_estimate": True,
                                                            "action_type": "continuous"})
+
+
+def test_evaluate_starts_every_episode_from_the_given_speeds_under_a_high_demand(runs, tmp_path):
+    """--speeds 6 8 --demand high: a start from low speed; one second at 6-8 m/s covers 6-8 m."""
+    out = tmp_path / "low"
+    completed = _run("evaluate.py", "--runs", str(runs / "ppo-wsp"), "--no-baselines", "--no-guard", "--episodes",
+                     "2", "--seconds", "1", "--speeds", "6", "8", "--demand", "high", "--out", str(out))
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    results = json.loads((out / "results.json").read_text())
+    assert results["settings"]["speed_range"] == [6.0, 8.0] and results["settings"]["demand_mix"] == [0, 0, 1]
+    assert 5.0 < results["traction"]["ppo-wsp"]["distance_m"] < 8.5
+
+
+def test_evaluate_refuses_speeds_below_an_episodes_least_speed(tmp_path):
+    completed = _run("evaluate.py", "--speeds", "3", "8", "--out", str(tmp_path / "x"))
+    assert completed.returncode == 2 and "--speeds" in completed.stderr

@@ -160,6 +160,16 @@ def test_a_rule_saved_by_the_earlier_seeking_rule_is_refused(trained, tmp_path):
         load_agent(folder)
 
 
+def test_a_rule_saved_without_a_reach_speed_corrects_the_rule_it_was_trained_on(trained, tmp_path):
+    """A base without a reach_speed (stop 25's rule, which ppo-wsp-seeking was trained on) reaches alike at
+    every speed, as in training, not by today's default."""
+    folder = trained.save(tmp_path / "residual")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["base"]["reach_speed"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    assert trained.rule.reach_speed > 0 and load_agent(folder).rule.reach_speed == 0.0
+
+
 def test_it_asks_for_the_decision_interval_of_its_rule(trained):
     assert trained.required_env_options["decision_interval"] == trained.rule.decision_interval == 0.1
 

@@ -14,14 +14,18 @@ from agents.seeking import SEEK_FLOOR, SeekingWSP
 from agents.training import build_baseline
 from wheelrail_env.envs.config import ADHESION_REFERENCE, make_config
 from wheelrail_env.envs.observation import observation_names
+from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED
 
 NAMES = observation_names(make_config(), drive=True)
 
 
-def _observation(adhesion: float, creepage: float, sign: float = 1.0, offset: float = 0.0) -> np.ndarray:
-    """One observation whose drive applies ``adhesion`` (-) at axle creepage ``creepage`` (-); ``sign`` -1
-    brakes; ``offset`` is a speed-reference error, added to both wheels' measured creepage (-)."""
+def _observation(adhesion: float, creepage: float, sign: float = 1.0, offset: float = 0.0,
+                 speed: float = 25.0) -> np.ndarray:
+    """One observation whose drive applies ``adhesion`` (-) at axle creepage ``creepage`` (-) at a measured speed
+    ``speed`` (m/s); ``sign`` -1 brakes; ``offset`` is a speed-reference error, added to both wheels' measured
+    creepage (-)."""
     observation = np.zeros((1, len(NAMES)), dtype=np.float32)
+    observation[0, NAMES.index("speed_ratio")] = speed / MAX_SPEED
     observation[0, NAMES.index("torque_ratio")] = sign * adhesion / ADHESION_REFERENCE
     for name in ("creepage_left_percent", "creepage_right_percent"):
         observation[0, NAMES.index(name)] = 100.0 * (sign * creepage + offset)
@@ -37,7 +41,7 @@ def _limits(agent: SeekingWSP, points: list[tuple[float, float]], **kwargs: floa
 
 
 def test_it_reaches_for_more_while_more_torque_buys_more_force():
-    agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=0.5, decision_interval=0.1)
+    agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=0.5, pivot=0.1, decision_interval=0.1)
     # tangent 20, then 1 (the knee: a step back), then 20 again: more torque buys more force, so reach by
     # 0.5/s x 0.1 s of what it holds
     limits = _limits(agent, [(0.00, 0.000), (0.02, 0.001), (0.021, 0.002), (0.041, 0.003)])
@@ -158,6 +162,51 @@ def test_below_the_pivot_it_reaches_by_a_fixed_step():
     np.testing.assert_allclose(limits[1:], [0.25, 0.45, 0.65], rtol=1e-6)
 
 
+def test_below_the_reach_speed_it_reaches_in_proportion_to_the_speed():
+    points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
+    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.5, reach_speed=20.0)
+    # at 10 m/s, half the reach: steps of 0.1 x 10 / 20 after a cut to 0.25
+    np.testing.assert_allclose(_limits(agent, points, speed=10.0)[1:], [0.25, 0.30, 0.35], rtol=1e-6)
+    # at 30 m/s (above the reach speed) the whole reach
+    np.testing.assert_allclose(_limits(agent, points, speed=30.0)[1:], [0.25, 0.35, 0.45], rtol=1e-6)
+    # below the plant's lowest speed, the reach at that speed
+    np.testing.assert_allclose(_limits(agent, points, speed=0.5)[1:],
+                               [0.25, 0.25 + 0.1 * MIN_SPEED / 20, 0.25 + 0.2 * MIN_SPEED / 20], rtol=1e-5)
+
+
+def test_a_reach_speed_of_zero_reaches_alike_at_every_speed():
+    points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
+    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.5, reach_speed=0.0)
+    np.testing.assert_array_equal(_limits(agent, points, speed=3.0), _limits(agent, points, speed=30.0))
+
+
+def test_from_low_speed_the_speed_reach_slips_less():
+    """From 6-8 m/s under a high demand (16 training-condition episodes), where a wheel runs away within a
+    decision, the reach in proportion to the speed ends fewer episodes in a slip than the reach alike at every
+    speed (3 against 10 when written)."""
+    config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
+    names = observation_names(config, drive=True)
+    events = [traction_metrics(run_traction(SeekingWSP(names, reach_speed=speed), 16, 1_000_000, config),
+                               config)["slip_events"] for speed in (0.0, 20.0)]
+    assert events[1] < events[0] - 3
+
+
+def test_a_folder_saved_without_a_reach_speed_reaches_alike_at_every_speed(tmp_path):
+    """Stop 25's rule had no reach_speed: loaded, it commands as it was saved."""
+    folder = SeekingWSP(NAMES).save(tmp_path / "stop-25")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["reach_speed"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    assert load_agent(folder).reach_speed == 0.0
+
+
+def test_a_reach_speed_needs_the_measured_speed():
+    names = tuple(n for n in NAMES if n != "speed_ratio")
+    with pytest.raises(AgentError, match="speed_ratio"):
+        SeekingWSP(names, reach_speed=20.0)
+    assert SeekingWSP(names, reach_speed=0.0).reach_speed == 0.0
+
+
 def test_repeated_cuts_stop_at_the_floor():
     agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25)
     limits = _limits(agent, [(0.03, 0.06 + 0.001 * i) for i in range(6)])
@@ -177,7 +226,8 @@ def test_a_zero_demand_keeps_the_last_direction():
 
 
 @pytest.mark.parametrize("settings", [{"share": 1.0}, {"back": 0.0}, {"cut": 1.0}, {"cut": 0.0}, {"pivot": 0.0},
-                                      {"pivot": 1.5}, {"rate": 0.0},
+                                      {"pivot": 1.5}, {"rate": 0.0}, {"reach_speed": -1.0},
+                                      {"reach_speed": float("inf")},
                                       {"runaway": float("nan")}, {"memory": -1.0}, {"min_rise": True}])
 def test_impossible_settings_are_refused(settings):
     with pytest.raises(AgentError, match="seeking protection"):
