@@ -98,11 +98,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--episodes", type=int, default=256, help="held-out episodes per task (default 256)")
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated seconds per episode (default 30)")
     parser.add_argument("--speeds", type=float, nargs=2, metavar=("LOW", "HIGH"),
-                        help="initial speed range of every held-out episode, m/s (default the environment's 15-30); "
-                             "--speeds 6 8 --demand high is a start from low speed")
+                        help="initial speed range of every held-out episode, m/s (default the environment's 15-30; "
+                             "the stopping test keeps its own); --speeds 6 8 --demand high is a start from low speed")
     parser.add_argument("--demand", choices=("mixed", "high"), default="mixed",
                         help="the driver's demand: the environment's mix of coasting, moderate and high phases "
-                             "(default), or high throughout")
+                             "(default), or high throughout (not the stopping test's)")
     parser.add_argument("--seed", type=int, default=EVALUATION_SEED,
                         help=f"first seed of the held-out episodes (default {EVALUATION_SEED}, fixed so that every "
                              f"evaluation sees the same episodes; below {RUN_BLOCKS_START}, where the training and "

@@ -58,8 +58,12 @@ under a high demand it slipped 27 times in 64 episodes against reactive-wsp's 11
 not the share. Stop 26's grid added ``reach_speed`` (0, off, to 30 m/s) and a low-speed validation part, and
 chose a pivot of 1 (a fixed step again, 0.2 of the demand at 20 m/s and above, 0.05 at 5 m/s) with a reach
 speed of 20 m/s. On the same 64 low-speed episodes it slipped 10 times against reactive-wsp's 11 (stop 25's
-rule: 27), at 0.846 utilisation against 0.803 (see the settings below): at low speed it is now about as safe as
-the conventional rule, not safer.
+rule: 27), at 0.846 utilisation against 0.803 (the choice's own 128 low-speed episodes: the settings below): at
+low speed it is now about as safe as the conventional rule, not safer. The validation cannot tell this fixed step
+from stop 25's proportional reach at the same reach speed (the next setting, with a pivot of 0.7 and a rate of
+3, is 0.000002 behind in utilisation); the speed reach is what it shows to matter. It answers one mechanism of
+the low-speed runaway; the measured creepage's lag of a decision and the depth of the runaway cut (a cut to
+0.25 can leave a command several times a low rail's peak) remain.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
@@ -230,3 +234,6 @@ class SeekingWSP(_Rule):
         return {"share": self.share, "back": self.back, "rate": self.rate, "runaway": self.runaway, "cut": self.cut,
                 "memory": self.memory, "min_rise": self.min_rise, "pivot": self.pivot,
                 "reach_speed": self.reach_speed, "decision_interval": self.decision_interval}
+
+    def describe(self) -> str:
+        return f"{super().describe()}; settings {self.settings()}"

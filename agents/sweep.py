@@ -11,8 +11,8 @@ folder train.py writes for one run, written whole or not at all. Tune's own reco
   where it cannot see it.
 * **Resuming.** A (kind, seed) whose run folder is complete (run.json present and every file matching its
   hash, :func:`wheelrail_env._output.verify_run`) is skipped: rerunning the command (or ``--resume``) redoes
-  only the missing ones. A complete folder trained with another budget or other environment options is an
-  error, not silently mixed in.
+  only the missing ones. A complete folder trained with another budget or other environment options, or a
+  residual policy that corrects another seeking rule than this version's, is an error, not silently mixed in.
 * **Failures.** A trial that raises, or whose worker dies, is reported with its error by :func:`run_sweep`
   (its folder stays as it was: absent, or the previous complete run); an interrupted sweep (Ctrl-C) reports
   the trials it did not finish. Nothing is silently missing: the summary lists the seeds it has per agent.
@@ -77,11 +77,23 @@ def _check_settings(folder: Path, train: dict[str, Any]) -> None:
     from .training import jsonable
 
     record = json.loads((folder / "train_config.json").read_text())
-    wanted = {"budget": expected_budget(train), "env_options": jsonable(train.get("env_options") or {})}
+    env_options = train.get("env_options") or {}
+    wanted = {"budget": expected_budget(train), "env_options": jsonable(env_options)}
     found = {"budget": record.get("budget"), "env_options": record.get("env_options")}
     if found != wanted:
         raise SweepError(f"{folder} was trained with {found}, not the {wanted} asked for now; give another --out "
                          "or the same settings")
+    agent = json.loads((folder / "agent.json").read_text())
+    base = agent.get("settings", {}).get("base")
+    if isinstance(base, dict):  # a residual policy: the rule it corrects must be the rule trained now
+        from .residual import base_rule
+        from .seeking import saved_settings
+
+        names = tuple(agent.get("feature_names", ()))
+        today = base_rule(names, env_options).settings()
+        if saved_settings(base, str(folder)) != today:
+            raise SweepError(f"{folder} corrects the seeking rule {base}, not this version's {today}; give another "
+                             "--out: a sweep would mix policies trained on two rules")
 
 
 @dataclass

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wheelrail_env.envs.config import make_config
 from wheelrail_env.physics.curve_generator import TRAINING_DISTRIBUTION
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -306,3 +307,22 @@ def test_seeking_wsp_without_a_setting_within_the_events_takes_the_fewest():
 def test_seeking_wsp_low_speed_part_starts_slow_under_a_high_demand():
     config = load_script("seeking_wsp").part_config("low-speed")
     assert config.mode == "traction" and config.speed_range == (6.0, 8.0) and config.demand_mix == (0.0, 0.0, 1.0)
+
+
+def test_seeking_wsp_runs_the_low_speed_part_slow_on_half_the_episodes(monkeypatch):
+    seeking = load_script("seeking_wsp")
+    calls = []
+
+    def run_traction(agent, episodes, first, config):
+        calls.append((episodes, first, config.mode, config.speed_range, config.demand_mix))
+        return None
+
+    monkeypatch.setattr(seeking, "run_traction", run_traction)
+    monkeypatch.setattr(seeking, "traction_metrics", lambda run, config: {"utilisation": 0.5, "slip_events": 0,
+                                                                          "beyond_peak_share": 0.0})
+    figures = seeking.validation_figures(None, 8, 123)
+    assert list(figures) == ["traction", "braking", "low-speed"]
+    default = make_config()
+    assert calls == [(8, 123, "traction", default.speed_range, default.demand_mix),
+                     (8, 123, "braking", default.speed_range, default.demand_mix),
+                     (4, 123, "traction", (6.0, 8.0), (0.0, 0.0, 1.0))]

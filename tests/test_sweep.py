@@ -139,3 +139,31 @@ def test_a_sweep_asking_a_supervised_agent_for_its_previous_answer_fails_before_
     with pytest.raises(AgentError, match="observe_previous_estimate is for the RL estimators"):
         run_sweep(["threshold"], [0], tmp_path / "sweep", train={"env_options": {"observe_previous_estimate": True}})
     assert not (tmp_path / "sweep").exists()
+
+
+def _residual_folder(folder: Path, base: dict) -> Path:
+    """A complete run folder's records as a residual policy of the seeking rule ``base`` leaves them."""
+    from agents.sweep import expected_budget
+    from wheelrail_env.envs.config import make_config
+    from wheelrail_env.envs.observation import observation_names
+
+    folder.mkdir()
+    (folder / "train_config.json").write_text(json.dumps({"budget": expected_budget({}), "env_options": {}}))
+    names = list(observation_names(make_config(), drive=True))
+    (folder / "agent.json").write_text(json.dumps({"feature_names": names, "settings": {"base": base}}))
+    return folder
+
+
+def test_a_residual_of_another_seeking_rule_is_refused_not_mixed_in(tmp_path):
+    """A sweep resumed after the rule changed would skip the old seeds as complete and train the new ones on
+    today's rule: one summary over two rules."""
+    from agents.seeking import SeekingWSP
+    from agents.sweep import SweepError, _check_settings
+    from wheelrail_env.envs.config import make_config
+    from wheelrail_env.envs.observation import observation_names
+
+    today = SeekingWSP(observation_names(make_config(), drive=True)).settings()
+    _check_settings(_residual_folder(tmp_path / "today", today), {})  # the same rule: accepted
+    earlier = {k: v for k, v in today.items() if k != "reach_speed"}  # stop 25's record: no reach speed
+    with pytest.raises(SweepError, match="seeking rule"):
+        _check_settings(_residual_folder(tmp_path / "earlier", earlier), {})

@@ -256,6 +256,8 @@ def test_evaluate_starts_every_episode_from_the_given_speeds_under_a_high_demand
     assert 5.0 < results["traction"]["ppo-wsp"]["distance_m"] < 8.5
 
 
-def test_evaluate_refuses_speeds_below_an_episodes_least_speed(tmp_path):
-    completed = _run("evaluate.py", "--speeds", "3", "8", "--out", str(tmp_path / "x"))
-    assert completed.returncode == 2 and "--speeds" in completed.stderr
+@pytest.mark.parametrize("speeds", [("3", "8"), ("8", "6"), ("6", "nan")])
+def test_evaluate_refuses_speeds_below_an_episodes_least_speed_or_reversed(tmp_path, speeds):
+    completed = _run("evaluate.py", "--speeds", *speeds, "--out", str(tmp_path / "x"))
+    assert completed.returncode == 2 and "--speeds LOW HIGH needs" in completed.stderr
+    assert not (tmp_path / "x").exists()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,6 +169,12 @@ def test_a_rule_saved_without_a_reach_speed_corrects_the_rule_it_was_trained_on(
     del record["settings"]["base"]["reach_speed"]
     (folder / "agent.json").write_text(json.dumps(record))
     assert trained.rule.reach_speed > 0 and load_agent(folder).rule.reach_speed == 0.0
+
+
+def test_the_shipped_correction_runs_the_rule_it_was_trained_on():
+    """models/ppo-wsp-seeking corrects stop 25's rule (a pivot of 0.7, no reach speed), not today's default."""
+    shipped = load_agent(Path(__file__).resolve().parents[2] / "models" / "ppo-wsp-seeking")
+    assert shipped.rule.pivot == 0.7 and shipped.rule.reach_speed == 0.0
 
 
 def test_it_asks_for_the_decision_interval_of_its_rule(trained):

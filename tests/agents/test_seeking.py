@@ -197,7 +197,10 @@ def test_a_folder_saved_without_a_reach_speed_reaches_alike_at_every_speed(tmp_p
     record = json.loads((folder / "agent.json").read_text())
     del record["settings"]["reach_speed"]
     (folder / "agent.json").write_text(json.dumps(record))
-    assert load_agent(folder).reach_speed == 0.0
+    loaded = load_agent(folder)
+    assert loaded.settings() == {**record["settings"], "reach_speed": 0.0}
+    points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
+    np.testing.assert_array_equal(_limits(loaded, points, speed=5.0), _limits(loaded, points, speed=30.0))
 
 
 def test_a_reach_speed_needs_the_measured_speed():
