@@ -46,9 +46,10 @@ demand (a brake of 0.15 on a rail of 0.02), and a step of the demand can cross a
 cut. Past the knee the torque the rail does not take spins the wheelset up, and the creepage grows at about
 ``r_o^2 dF / (I v)``: the wheel's rotation ``I dω/dt = T - r_o F`` (the paper's eqs. (8)-(9), with the excess
 ``dF`` of the drive's force over the creep force) seen through the creepage ``(r_o ω - v) / v`` of its eq.
-(1), which divides by the speed ``v``. A step that a train at 25 m/s catches with the runaway cut runs a wheel at
-7 m/s past the slip limit within one decision. So below ``reach_speed`` the reach is in proportion to the speed,
-which keeps the creepage one step can add about the same at every speed.
+(1), which divides by the speed ``v``. With this wheelset a step of 0.056 of adhesion past the peak adds about
+2.6 % creepage in one decision at 25 m/s and about 9 % at 7 m/s: past the runaway test (5 %) before it can act
+at low speed, not at high speed. So below ``reach_speed`` the reach is in proportion to the speed, which keeps
+the creepage one step can add about the same at every speed.
 
 The history of that choice, all on validation (training conditions). Stop 24's rule reached by a fixed 0.2 of
 the demand at every speed; braking from 20 to 5 m/s it slid in 6 of 16 validation stopping runs on low-adhesion

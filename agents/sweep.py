@@ -87,11 +87,10 @@ def _check_settings(folder: Path, train: dict[str, Any]) -> None:
     base = agent.get("settings", {}).get("base")
     if isinstance(base, dict):  # a residual policy: the rule it corrects must be the rule trained now
         from .residual import base_rule
-        from .seeking import saved_settings
 
         names = tuple(agent.get("feature_names", ()))
         today = base_rule(names, env_options).settings()
-        if saved_settings(base, str(folder)) != today:
+        if base_rule(names, env_options, base).settings() != today:  # the saved rule, as loading reads it
             raise SweepError(f"{folder} corrects the seeking rule {base}, not this version's {today}; give another "
                              "--out: a sweep would mix policies trained on two rules")
 

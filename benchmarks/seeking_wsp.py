@@ -66,8 +66,9 @@ STOP_RUNS = 2
 STOP_DRAWS = 400
 #: The low-speed part's initial speeds, m/s (the environment's speed_range; its episodes are half --episodes).
 LOW_SPEEDS = (6.0, 8.0)
-#: The validation parts (see the module docstring), each with its mode.
-PARTS = {"traction": "traction", "braking": "braking", "low-speed": "traction"}
+#: The validation parts (see the module docstring), each with its environment options.
+PARTS = {"traction": {"mode": "traction"}, "braking": {"mode": "braking"},
+         "low-speed": {"mode": "traction", "speed_range": LOW_SPEEDS, "demand_mix": (0.0, 0.0, 1.0)}}
 
 
 SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed")
@@ -75,9 +76,7 @@ SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed")
 
 def part_config(part: str) -> Any:
     """The environment configuration of validation part ``part`` (a key of :data:`PARTS`)."""
-    if part == "low-speed":
-        return make_config(mode="traction", speed_range=LOW_SPEEDS, demand_mix=(0.0, 0.0, 1.0))
-    return make_config(mode=PARTS[part])
+    return make_config(**PARTS[part])
 
 
 def settings_grid(grids: tuple[dict[str, tuple[float, ...]], ...] | None = None) -> list[dict[str, float]]:
@@ -116,10 +115,10 @@ def validation_figures(settings: dict[str, float] | None, episodes: int, first: 
     many, at least 1)."""
     single_thread()
     figures = {}
-    for part, mode in PARTS.items():
+    for part in PARTS:
         config = part_config(part)
         count = max(1, episodes // 2) if part == "low-speed" else episodes
-        found = traction_metrics(run_traction(_agent(settings, mode), count, first, config), config)
+        found = traction_metrics(run_traction(_agent(settings, config.mode), count, first, config), config)
         figures[part] = {"utilisation": found["utilisation"], "events": found["slip_events"],
                          "beyond_peak_share": found["beyond_peak_share"]}
     return figures
