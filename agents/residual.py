@@ -42,7 +42,7 @@ from wheelrail_env.envs.config import make_config
 from .base import AGENT_FILE, Agent, AgentError
 from .braking import PPOBraking
 from .policies import PPOTraction, env_feature_names
-from .seeking import SeekingWSP, saved_settings
+from .seeking import SeekingWSP, saved_settings, vehicle_spin_factor
 
 #: Largest correction of the rule's share of the demand the policy can make, -: half the demand either way.
 RESIDUAL_SCALE = 0.5
@@ -62,11 +62,14 @@ def rule_share(rule: SeekingWSP, observations: np.ndarray, start: np.ndarray) ->
 
 def base_rule(feature_names: tuple[str, ...], env_options: Mapping[str, Any],
               settings: Mapping[str, Any] | None = None) -> SeekingWSP:
-    """The seeking rule a residual policy corrects: ``settings`` (None: agents/seeking.py's chosen ones; saved
-    settings as :func:`agents.seeking.saved_settings` reads them: without a pivot refused, without a reach_speed
-    reaching alike at every speed) at the decision interval of ``env_options``."""
-    settings = {} if settings is None else saved_settings(settings, "the base rule's settings")
-    settings.setdefault("decision_interval", make_config(**env_options).decision_interval)
+    """The seeking rule a residual policy corrects: ``settings`` (None: agents/seeking.py's chosen ones, with the
+    spin factor of ``env_options``' wheelset; saved settings as :func:`agents.seeking.saved_settings` reads them:
+    without a pivot refused, without a reach_speed reaching alike at every speed, without a spin_factor or a lead
+    cutting by the cut alone on the creepage as measured) at the decision interval of ``env_options``."""
+    config = make_config(**env_options)
+    settings = ({"spin_factor": vehicle_spin_factor(config.plant_params)} if settings is None
+                else saved_settings(settings, "the base rule's settings"))
+    settings.setdefault("decision_interval", config.decision_interval)
     return SeekingWSP(feature_names, **settings)
 
 

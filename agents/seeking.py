@@ -26,7 +26,10 @@ Between two decisions where the creepage rose by more than ``min_rise`` it forms
 recently (forgotten with time constant ``memory`` seconds, so a new rail sets its own). Then, for the allowed
 share ``L`` of the demand (1 at an episode's start):
 
-* the axle creepage above ``runaway`` (the wheel runs away past any peak): ``L <- max(FLOOR, cut x L)``;
+* the axle creepage, extrapolated ``lead`` decisions ahead (``s + lead x`` its rise since the last decision),
+  above ``runaway`` (the wheel runs away past any peak): ``L <- max(FLOOR, min(cut x L, back x a_rail / D))``,
+  with ``a_rail`` the rail's force measured from the wheelset's spin and ``D`` the demand as adhesion (below;
+  a ``spin_factor`` of 0 cuts by ``cut x L`` alone);
 * else, the knee (the creepage rose and the torque did not, or the tangent fell below ``share x k``):
   ``L <- max(FLOOR, back x L)``, a small step back below the knee;
 * else ``L <- min(1, L + g(v) x rate x decision_interval x max(L, pivot))``: reach for more, in proportion to
@@ -63,8 +66,30 @@ rule: 27), at 0.846 utilisation against 0.803 (the choice's own 128 low-speed ep
 low speed it is now about as safe as the conventional rule, not safer. The validation cannot tell this fixed step
 from stop 25's proportional reach at the same reach speed (the next setting, with a pivot of 0.7 and a rate of
 3, is 0.000002 behind in utilisation); the speed reach is what it shows to matter. It answers one mechanism of
-the low-speed runaway; the measured creepage's lag of a decision and the depth of the runaway cut (a cut to
-0.25 can leave a command several times a low rail's peak) remain.
+the low-speed runaway; the next paragraph answers the other two.
+
+How deep it cuts, and how early (stop 27). The speed reach left two mechanisms of the low-speed runaway. The
+measured creepage is a mean over the last decision, so it lags the wheel: a trace showed 4.8 % measured while the
+wheel ran at 12 %. And a cut to a fixed share can leave a command several times a low rail's force past its peak
+(a cut to 0.25 left 3.6 times it), so the wheel runs on. The rule now answers both from what the drive measures:
+
+* ``lead``: the runaway test reads the creepage extrapolated ``lead`` decisions ahead, ``s + lead x ds``, so a
+  wheel that is spinning up is caught a decision earlier;
+* ``spin_factor`` (s^2/m, :func:`spin_factor` of the vehicle's own wheelset, ``(I_L + I_R) / (2 N r_o^2)``: a
+  property of the vehicle, never of the rail): the rail's force is the drive's adhesion in use less what spun
+  the wheelset up (:meth:`SeekingWSP.rail_adhesion`, ``a - spin_factor x (v ds/dt + (1 + s) dv/dt)``, the
+  paper's eqs. (8)-(9) summed over both wheels and seen through its eq. (1); the observer of the adhesive force
+  of Spiryagin, Lee and Yoo 2008), and a runaway cuts to no more than ``back`` of it, so the torque falls
+  below what the rail gives and the wheel decelerates back. On low-speed training episodes its error against the
+  plant's creep force is about 0.6 of the drive's adhesion in use's (tested).
+
+Stop 27's grid (72 settings, validation only) found the lead to take the most slips away (at stop 26's settings a
+lead of one decision took the low-speed slips from 24 to 12, the events of the three parts from 32 to 17) and the
+measured force to set the depth that a shallower nominal cut leaves: with a cut of 0.5 it takes 12-35 % of the
+events away (with a cut of 0.25, which is deeper than the force's cap on most runaways, it changes little). The
+rule chose a cut of 0.5 capped by the rail's force, a lead of a decision, a pivot of 0.7 and a reach speed of 15
+m/s: more utilisation (0.898 against 0.879) at 39 validation events against stop 26's 32 and the conventional
+rule's 45.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
@@ -85,27 +110,29 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from wheelrail_env.envs.config import ADHESION_REFERENCE
-from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED
+from wheelrail_env.envs.config import ADHESION_REFERENCE, EnvConfig
+from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED, WheelsetParams, wheelset_params
 
 from .base import Agent, AgentError, as_batch, episode_mask, finite_number
 from .wsp import _Rule
 
-#: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` (stop 26) on
+#: SeekingWSP's settings (see the module docstring), chosen by ``python benchmarks/seeking_wsp.py`` (stop 27) on
 #: validation episodes of the training conditions (seeds from 10,100,000): 256 traction and 256 braking from
 #: 15-30 m/s, 128 traction from 6-8 m/s under a high demand; and on 16 validation stopping runs on low-adhesion
-#: training rails, by the rule fixed before it ran: among settings with no more slip and slide events (summed over
-#: the three parts) than the conventional protection on the same episodes (reactive-wsp: 0.8408 / 5 traction,
-#: 0.8428 / 12 braking, 0.8132 / 28 low-speed), the highest mean utilisation whose stopping runs all stop.
-#: Chosen, of 72 settings: traction 0.8923 / 2 events, braking 0.8918 / 6, low-speed 0.8539 / 24 (32 events
-#: against 45); every stopping run stopped, extension 0.165 against reactive-wsp's 0.205 (2-core AMD EPYC, 833 s
-#: on Ray). Stop 25's settings (a pivot of 0.7, no reach speed) gave 0.8913 / 1, 0.8901 / 10 and 0.8492 / 55.
-#: A rate of 3 with a pivot of 1 slips more (33-153 events); a share of 0.85 ranks below 0.7.
+#: training rails, by the rule fixed before it ran (stop 26's): among settings with no more slip and slide events
+#: (summed over the three parts) than the conventional protection on the same episodes (reactive-wsp: 0.8408 / 5
+#: traction, 0.8428 / 12 braking, 0.8132 / 28 low-speed), the highest mean utilisation whose stopping runs all stop.
+#: Chosen, of 72 settings: traction 0.9071 / 4 events, braking 0.9080 / 13, low-speed 0.8800 / 22 (39 events
+#: against 45, mean utilisation 0.8984); every stopping run stopped, extension 0.171 against reactive-wsp's 0.205
+#: (2-core AMD EPYC, 804 s on Ray). Stop 26's settings (cut 0.25, pivot 1, reach speed 20 m/s, neither the spin
+#: nor a lead) gave 0.8923 / 2, 0.8918 / 6 and 0.8539 / 24 (32 events, 0.8793). The braking part's 13 slides are
+#: one above the conventional rule's: the rule sums the parts.
+SEEK_SHARE = 0.7
 SEEK_SHARE = 0.7
 SEEK_BACK = 0.9
 SEEK_RATE = 2.0
 SEEK_RUNAWAY = 0.05
-SEEK_CUT = 0.25
+SEEK_CUT = 0.5
 SEEK_MEMORY = 3.0
 #: Least rise of the axle creepage between two decisions that gives a tangent, -: 0.05 % (an assumption: well
 #: above the measured creepage's decision-to-decision jitter on a steady command, a tenth of the smallest
@@ -116,22 +143,51 @@ SEEK_MIN_RISE = 0.0005
 SEEK_FLOOR = 0.01
 #: The share below which the reach is a fixed step (see the module docstring), -: chosen with the settings above
 #: (1: a fixed step at every share).
-SEEK_PIVOT = 1.0
+SEEK_PIVOT = 0.7
 #: The speed below which the reach is in proportion to the speed (see the module docstring), m/s: chosen with the
 #: settings above; 0 reaches alike at every speed (stop 25's rule: settings saved without it load as 0).
-SEEK_REACH_SPEED = 20.0
+SEEK_REACH_SPEED = 15.0
+#: The runaway test's look-ahead, in decisions (see the module docstring), -: chosen with the settings above; 0
+#: tests the creepage as measured (stop 26's rule: settings saved without it load as 0).
+SEEK_LEAD = 1.0
+#: Whether the runaway cut reads the rail's force measured from the wheelset's spin (see the module docstring),
+#: chosen with the settings above: the rule's ``spin_factor`` is then :func:`spin_factor` of the vehicle's
+#: wheelset (:func:`vehicle_spin_factor`), 0 otherwise (stop 26's rule: settings saved without it load as 0).
+SEEK_OBSERVE_RAIL = True
+
+
+def spin_factor(params: WheelsetParams) -> float:
+    """``(I_L + I_R) / (2 N r_o^2)``, s^2/m: the adhesion the drive spends on spinning the wheelset up per unit of
+    the wheel's tangential acceleration ``r_o dω/dt`` (m/s^2), from the spin inertias, the normal load per wheel
+    and the rolling radius of ``params`` (the paper's eqs. (8)-(9) summed over both wheels, over ``2 N r_o``):
+    0.0068 s^2/m for the paper's wheelset, 0.0087 for the realistic one."""
+    inertia = params.wheel_inertia_left + params.wheel_inertia_right
+    return inertia / (2.0 * params.normal_load * params.wheel_radius ** 2)
+
+
+def vehicle_spin_factor(params: WheelsetParams) -> float:
+    """The chosen rule's ``spin_factor`` on a vehicle of wheelset ``params``, s^2/m: :func:`spin_factor` where the
+    rule reads the rail's force (SEEK_OBSERVE_RAIL), 0 where it does not."""
+    return spin_factor(params) if SEEK_OBSERVE_RAIL else 0.0
+
+
+#: The chosen rule's spin factor on the environment's default wheelset (the realistic model's, where it was chosen),
+#: s^2/m: SeekingWSP's default; :func:`agents.training.build_baseline` gives each environment's vehicle its own.
+SEEK_SPIN_FACTOR = vehicle_spin_factor(wheelset_params(EnvConfig.model))
 
 
 def saved_settings(settings: Mapping[str, Any], where: str) -> dict[str, Any]:
     """The keyword arguments that reproduce a saved rule's ``settings``: a ``reach_speed`` of 0 where they have
-    none (stop 25's rule reached alike at every speed). Raise AgentError for settings without a ``pivot``: they
-    come from the rule of stop 24, which read creepage magnitudes and reached by a fixed step; this rule, given
-    the same numbers, commands otherwise, so loading them would not reproduce what was saved or trained."""
+    none (stop 25's rule reached alike at every speed), a ``spin_factor`` and a ``lead`` of 0 where they have
+    none (stop 26's rule cut by ``cut`` alone, on the creepage as measured). Raise AgentError for settings without
+    a ``pivot``: they come from the rule of stop 24, which read creepage magnitudes and reached by a fixed step;
+    this rule, given the same numbers, commands otherwise, so loading them would not reproduce what was saved or
+    trained."""
     if "pivot" not in settings:
         raise AgentError(f"{where}: seeking-wsp settings without a 'pivot' were saved by an earlier rule (creepage "
                          "magnitudes, a fixed reach) that this version does not reproduce; save it again (train.py "
                          "--agent seeking-wsp) or retrain the policy on this rule")
-    return {"reach_speed": 0.0, **settings}
+    return {"reach_speed": 0.0, "spin_factor": 0.0, "lead": 0.0, **settings}
 
 
 class SeekingWSP(_Rule):
@@ -143,25 +199,29 @@ class SeekingWSP(_Rule):
     def __init__(self, feature_names: tuple[str, ...], share: float = SEEK_SHARE, back: float = SEEK_BACK,
                  rate: float = SEEK_RATE, runaway: float = SEEK_RUNAWAY, cut: float = SEEK_CUT,
                  memory: float = SEEK_MEMORY, min_rise: float = SEEK_MIN_RISE, pivot: float = SEEK_PIVOT,
-                 reach_speed: float = SEEK_REACH_SPEED, decision_interval: float = 0.1) -> None:
+                 reach_speed: float = SEEK_REACH_SPEED, spin_factor: float = SEEK_SPIN_FACTOR,
+                 lead: float = SEEK_LEAD, decision_interval: float = 0.1) -> None:
         super().__init__(feature_names)
         values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
-                  "min_rise": min_rise, "pivot": pivot, "reach_speed": reach_speed,
-                  "decision_interval": decision_interval}
+                  "min_rise": min_rise, "pivot": pivot, "reach_speed": reach_speed, "spin_factor": spin_factor,
+                  "lead": lead, "decision_interval": decision_interval}
         for name, value in values.items():
             if not finite_number(value):
                 raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
         if not (0 < share < 1 and 0 < back < 1 and 0 < cut < 1 and rate > 0 and runaway > 0 and memory > 0
-                and min_rise > 0 and 0 < pivot <= 1 and reach_speed >= 0 and decision_interval > 0):
+                and min_rise > 0 and 0 < pivot <= 1 and reach_speed >= 0 and 0 <= spin_factor < 1
+                and 0 <= lead <= 2 and decision_interval > 0):
             raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 < cut < 1, 0 < pivot <= 1, "
-                             "reach_speed >= 0 and rate, "
+                             "reach_speed >= 0, 0 <= spin_factor < 1 (s^2/m), 0 <= lead <= 2 and rate, "
                              f"runaway, memory, min_rise, decision_interval > 0; got {values}")
         self.share, self.back, self.rate, self.runaway = float(share), float(back), float(rate), float(runaway)
         self.cut, self.memory, self.min_rise, self.pivot = float(cut), float(memory), float(min_rise), float(pivot)
         self.reach_speed, self.decision_interval = float(reach_speed), float(decision_interval)
+        self.spin_factor, self.lead = float(spin_factor), float(lead)
         self._speed = self.feature_names.index("speed_ratio") if "speed_ratio" in self.feature_names else None
-        if self._speed is None and self.reach_speed > 0:
-            raise AgentError(f"{self.kind} with a reach_speed reads the measured speed_ratio; the observation lacks it")
+        if self._speed is None and (self.reach_speed > 0 or self.spin_factor > 0):
+            raise AgentError(f"{self.kind} with a reach_speed or a spin_factor reads the measured speed_ratio; the "
+                             "observation lacks it")
         self._torque = self.feature_names.index("torque_ratio") if "torque_ratio" in self.feature_names else None
         if self._torque is None:
             raise AgentError(f"{self.kind} reads the drive's torque_ratio; the observation lacks it")
@@ -179,6 +239,7 @@ class SeekingWSP(_Rule):
         self._creepage = np.zeros(batch)    # axle creepage at the previous decision, as measured, -
         self._direction = np.ones(batch)    # the demand's last nonzero direction, +1 traction, -1 braking
         self._reference = np.zeros(batch)   # the rail's recent largest tangent, adhesion per unit creepage
+        self._speed_before = np.zeros(batch)  # measured speed at the previous decision, m/s
 
     def predict(self, observation: Any, *, episode_start: Any = None,
                 info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
@@ -196,21 +257,40 @@ class SeekingWSP(_Rule):
         self._direction[start] = 1.0
         self._direction = np.where(demand != 0, np.sign(demand), self._direction)
         d = self._direction  # differences of this decision's and the last, signed in the demand's direction
+        rail = None
+        if self.spin_factor > 0:
+            rail = d * self.rail_adhesion(torque_ratio * ADHESION_REFERENCE, creepage, creepage - self._creepage,
+                                          speed, speed - self._speed_before)
         self._limit, self._reference = self.update(
             self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
-            d * (creepage - self._creepage), d * creepage, speed)
+            d * (creepage - self._creepage), d * creepage, speed,
+            rail=rail, demand=d * demand * ADHESION_REFERENCE)
         self._limit[start], self._reference[start] = 1.0, 0.0
-        self._torque_ratio, self._creepage = torque_ratio, creepage
+        self._torque_ratio, self._creepage, self._speed_before = torque_ratio, creepage, speed
         actions = self._action(self._limit)
         return actions[0] if single else actions
 
+    def rail_adhesion(self, adhesion: np.ndarray, creepage: np.ndarray, rise_creepage: np.ndarray,
+                      speed: np.ndarray, rise_speed: np.ndarray) -> np.ndarray:
+        """The rail's creep force over ``2 N`` (-, signed as the drive's) measured from the drive's adhesion in use
+        ``adhesion`` (torque / (2 N r_o), -) less what spun the wheelset up: ``spin_factor x r_o dω/dt``, with
+        ``r_o ω = v (1 + s)`` (the paper's eq. (1)) differentiated over one decision, ``r_o dω/dt = v ds/dt +
+        (1 + s) dv/dt``, from the axle creepage ``creepage`` and the measured speed ``speed`` (m/s) and their rises
+        since the last decision (the wheelset's spin, eqs. (8)-(9) summed over both wheels; the observer of the
+        adhesive force of Spiryagin, Lee and Yoo 2008)."""
+        spin_up = speed * rise_creepage + (1.0 + creepage) * rise_speed
+        return adhesion - self.spin_factor * spin_up / self.decision_interval
+
     def update(self, limit: np.ndarray, reference: np.ndarray, rise_adhesion: np.ndarray,
                rise_creepage: np.ndarray, creepage: np.ndarray,
-               speed: np.ndarray | float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+               speed: np.ndarray | float = math.inf, *, rail: np.ndarray | None = None,
+               demand: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The next allowed share of the demand and reference tangent (B,) after a decision whose adhesion in use
         and axle creepage rose by ``rise_adhesion`` and ``rise_creepage`` (-) to an axle creepage ``creepage``
         (-), all signed in the demand's direction, at a measured speed ``speed`` (m/s): the rule of the module
-        docstring."""
+        docstring. ``rail`` (:meth:`rail_adhesion`) and ``demand`` (the demand as adhesion, -), both signed in
+        the demand's direction, deepen the runaway cut to ``back`` of the rail's measured force (None: the cut
+        alone)."""
         rising = rise_creepage > self.min_rise
         tangent = rise_adhesion / np.where(rising, rise_creepage, 1.0)
         reference = reference * math.exp(-self.decision_interval / self.memory)
@@ -218,8 +298,12 @@ class SeekingWSP(_Rule):
         reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
         raised = np.minimum(1.0, limit + self.reach_scale(speed) * self.rate * self.decision_interval
                             * np.maximum(limit, self.pivot))
-        runaway = creepage > self.runaway
-        lowered = np.maximum(SEEK_FLOOR, np.where(runaway, self.cut, self.back) * limit)
+        runaway = creepage + self.lead * rise_creepage > self.runaway
+        cut = self.cut * limit
+        if rail is not None and demand is not None:
+            asked = demand > 1e-9  # the rail's share of the demand, where there is a demand
+            cut = np.where(asked, np.minimum(cut, self.back * rail / np.where(asked, demand, 1.0)), cut)
+        lowered = np.maximum(SEEK_FLOOR, np.where(runaway, cut, self.back * limit))
         limit = np.where(runaway | knee, lowered, raised)
         return limit, reference
 
@@ -234,7 +318,8 @@ class SeekingWSP(_Rule):
     def settings(self) -> dict[str, Any]:
         return {"share": self.share, "back": self.back, "rate": self.rate, "runaway": self.runaway, "cut": self.cut,
                 "memory": self.memory, "min_rise": self.min_rise, "pivot": self.pivot,
-                "reach_speed": self.reach_speed, "decision_interval": self.decision_interval}
+                "reach_speed": self.reach_speed, "spin_factor": self.spin_factor, "lead": self.lead,
+                "decision_interval": self.decision_interval}
 
     def describe(self) -> str:
         return f"{super().describe()}; settings {self.settings()}"

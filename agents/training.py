@@ -49,7 +49,7 @@ from .heldout import check_training_options
 from .imm import MOVING_CONDITIONS, IMMAgent, estimate_likelihood_scale
 from .policies import FED_BACK_OPTIONS, PolicyConfig, PPOEstimator, SB3Policy
 from .seeds import check_run_seed, run_block, seeds_consumed
-from .seeking import SeekingWSP
+from .seeking import SeekingWSP, vehicle_spin_factor
 from .threshold import ThresholdClassifier
 from .wsp import ReactiveWSP
 
@@ -189,7 +189,8 @@ def build_baseline(kind: str, options: dict[str, Any] | None = None) -> Agent:
         return ReactiveWSP(names, config.slip_threshold, config.slip_cut, config.slip_recovery,
                            config.decision_interval)
     if kind == SeekingWSP.kind:
-        return SeekingWSP(names, decision_interval=config.decision_interval)
+        return SeekingWSP(names, spin_factor=vehicle_spin_factor(config.plant_params),
+                          decision_interval=config.decision_interval)
     return AGENTS[kind](names)
 
 

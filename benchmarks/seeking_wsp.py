@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.braking import LOW_ADHESION, START_SPEED, run_stopping  # noqa: E402
 from agents.evaluation import run_traction, traction_metrics  # noqa: E402
 from agents.seeds import run_block  # noqa: E402
-from agents.seeking import SEEK_MEMORY, SEEK_MIN_RISE, SeekingWSP  # noqa: E402
+from agents.seeking import SEEK_MEMORY, SEEK_MIN_RISE, SeekingWSP, spin_factor  # noqa: E402
 from agents.sweep import init_ray  # noqa: E402
 from agents.training import build_baseline, jsonable, single_thread  # noqa: E402
 from wheelrail_env._output import atomic_file  # noqa: E402
@@ -52,13 +52,19 @@ from wheelrail_env.physics.curve_generator import TRAINING_DISTRIBUTION  # noqa:
 
 #: The grids, searched as one (their union): the tangent's share of the rail's own that marks the knee, the step
 #: back, the reach (1/s), the runaway creepage and its cut, the pivot of the reach (a pivot of 1 is a fixed step;
-#: below 1 the reach is in proportion to the share above the pivot) and the reach speed (m/s: below it the reach
-#: is in proportion to the speed; 0, stop 25's rule, reaches alike at every speed). The memory (3 s) and the least
-#: rise (0.05 %) are fixed. The grid is centred on stop 25's choice (share 0.7, back 0.9, rate 2, pivot 0.7,
-#: runaway 5 %, cut 0.25), whose share was its grid's largest: here the share goes to 0.85. Stop 25's grid held
-#: shares 0.35-0.7, backs 0.8-0.9, rates 2-4 and pivots 0.35-1: a back of 0.8 and a rate of 4 ranked below.
-GRIDS = ({"share": (0.7, 0.85), "back": (0.9,), "rate": (2.0, 3.0), "runaway": (0.05,), "cut": (0.25,),
-          "pivot": (0.5, 0.7, 1.0), "reach_speed": (0.0, 10.0, 15.0, 20.0, 25.0, 30.0)},)
+#: below 1 the reach is in proportion to the share above the pivot), the reach speed (m/s: below it the reach is
+#: in proportion to the speed; 0, stop 25's rule, reaches alike at every speed), the spin factor (s^2/m: 0, stop
+#: 26's rule, cuts by ``cut`` alone; the validation wheelset's agents.seeking.spin_factor caps the cut at ``back``
+#: of the rail's force measured from the wheelset's spin) and the runaway test's lead (decisions: 0 tests the
+#: creepage as measured). The memory (3 s) and the least rise (0.05 %) are fixed. Stop 27's grid is centred on
+#: stop 26's choice (share 0.7, back 0.9, rate 2, pivot 1, reach speed 20 m/s, runaway 5 %, cut 0.25) and its
+#: tie (pivot 0.7). Stop 26's grid held shares 0.7/0.85, rates 2/3, pivots 0.5-1 and reach speeds 0-30 m/s: a
+#: share of 0.85 ranked below 0.7, a rate of 3 with a pivot of 1 slipped more; stop 25's held shares 0.35-0.7,
+#: backs 0.8-0.9, rates 2-4 and pivots 0.35-1: a back of 0.8 and a rate of 4 ranked below.
+VALIDATION_SPIN_FACTOR = round(spin_factor(make_config().plant_params), 6)
+GRIDS = ({"share": (0.7,), "back": (0.9,), "rate": (2.0,), "runaway": (0.05,), "cut": (0.25, 0.5),
+          "pivot": (0.7, 1.0), "reach_speed": (15.0, 20.0, 25.0), "spin_factor": (0.0, VALIDATION_SPIN_FACTOR),
+          "lead": (0.0, 0.5, 1.0)},)
 #: The stopping test's rails and runs per rail (see the module docstring).
 STOP_RAILS = 8
 STOP_RUNS = 2
@@ -71,7 +77,7 @@ PARTS = {"traction": {"mode": "traction"}, "braking": {"mode": "braking"},
          "low-speed": {"mode": "traction", "speed_range": LOW_SPEEDS, "demand_mix": (0.0, 0.0, 1.0)}}
 
 
-SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed")
+SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed", "spin_factor", "lead")
 
 
 def part_config(part: str) -> Any:

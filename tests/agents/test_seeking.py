@@ -4,19 +4,29 @@ from __future__ import annotations
 
 import json
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from agents import load_agent
 from agents.base import AgentError
 from agents.evaluation import run_traction, traction_metrics
-from agents.seeking import SEEK_FLOOR, SeekingWSP
+from agents.residual import base_rule
+from agents.seeking import SEEK_FLOOR, SeekingWSP, spin_factor
 from agents.training import build_baseline
 from wheelrail_env.envs.config import ADHESION_REFERENCE, make_config
 from wheelrail_env.envs.observation import observation_names
-from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED
+from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED, PAPER_WHEELSET, REALISTIC_WHEELSET
 
 NAMES = observation_names(make_config(), drive=True)
+#: The runaway test on the creepage as measured and the cut alone (stop 26's): the hand-computed cases of the
+#: reach and the knee follow one mechanism at a time; the spin factor and the lead have their own tests.
+CUT_ALONE = {"spin_factor": 0.0, "lead": 0.0}
+
+
+def _rule(names: tuple[str, ...] = NAMES, **settings: float) -> SeekingWSP:
+    """SeekingWSP with ``settings``, cutting by the cut alone on the creepage as measured unless they say."""
+    return SeekingWSP(names, **{**CUT_ALONE, **settings})
 
 
 def _observation(adhesion: float, creepage: float, sign: float = 1.0, offset: float = 0.0,
@@ -41,7 +51,7 @@ def _limits(agent: SeekingWSP, points: list[tuple[float, float]], **kwargs: floa
 
 
 def test_it_reaches_for_more_while_more_torque_buys_more_force():
-    agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=0.5, pivot=0.1, decision_interval=0.1)
+    agent = _rule(share=0.35, back=0.9, rate=0.5, pivot=0.1, decision_interval=0.1)
     # tangent 20, then 1 (the knee: a step back), then 20 again: more torque buys more force, so reach by
     # 0.5/s x 0.1 s of what it holds
     limits = _limits(agent, [(0.00, 0.000), (0.02, 0.001), (0.021, 0.002), (0.041, 0.003)])
@@ -49,14 +59,14 @@ def test_it_reaches_for_more_while_more_torque_buys_more_force():
 
 
 def test_it_steps_back_where_the_tangent_collapses():
-    agent = SeekingWSP(NAMES, share=0.35, back=0.9, rate=1.0)
+    agent = _rule(share=0.35, back=0.9, rate=1.0)
     # tangent 20 on the way up, then 2 (a tenth of the rail's own): the knee
     limits = _limits(agent, [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003)])
     np.testing.assert_allclose(limits[-1], 0.9, rtol=1e-6)
 
 
 def test_it_steps_back_where_the_creepage_rises_and_the_torque_does_not():
-    agent = SeekingWSP(NAMES, back=0.8)
+    agent = _rule(back=0.8)
     limits = _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
     np.testing.assert_allclose(limits[-1], 0.8, rtol=1e-6)
 
@@ -66,35 +76,35 @@ def test_the_same_rule_holds_on_a_curve_scaled_in_either_axis():
     same commands (no slope in the settings)."""
     creepage = np.linspace(0.0, 0.01, 12)
     adhesion = 0.3 * np.tanh(creepage / 0.004)  # a knee near 0.6 %
-    first = _limits(SeekingWSP(NAMES), list(zip(adhesion, creepage)))
-    scaled = _limits(SeekingWSP(NAMES), list(zip(0.5 * adhesion, 2.0 * creepage)))
+    first = _limits(_rule(), list(zip(adhesion, creepage)))
+    scaled = _limits(_rule(), list(zip(0.5 * adhesion, 2.0 * creepage)))
     np.testing.assert_allclose(first, scaled, rtol=1e-6)
     assert first.min() < 1.0  # the knee was found
 
 
 def test_a_speed_reference_error_along_the_creepage_drops_out():
     points = [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003), (0.043, 0.004)]
-    np.testing.assert_allclose(_limits(SeekingWSP(NAMES), points),
-                               _limits(SeekingWSP(NAMES), points, offset=0.004), rtol=1e-5)
+    np.testing.assert_allclose(_limits(_rule(), points),
+                               _limits(_rule(), points, offset=0.004), rtol=1e-5)
 
 
 def test_a_speed_reference_error_against_the_creepage_drops_out():
     """An offset of -0.4 % folds the first measured creepages through zero; signed differences do not care."""
     points = [(0.00, 0.000), (0.02, 0.001), (0.04, 0.002), (0.042, 0.003), (0.043, 0.004)]
-    np.testing.assert_allclose(_limits(SeekingWSP(NAMES), points),
-                               _limits(SeekingWSP(NAMES), points, offset=-0.004), rtol=1e-5)
+    np.testing.assert_allclose(_limits(_rule(), points),
+                               _limits(_rule(), points, offset=-0.004), rtol=1e-5)
 
 
 def test_it_cuts_a_runaway_and_protects_in_braking_as_in_traction():
     points = [(0.02, 0.002), (0.03, 0.01), (0.031, 0.06)]
-    traction = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), points)
-    braking = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), points, sign=-1.0)
+    traction = _limits(_rule(runaway=0.05, cut=0.5), points)
+    braking = _limits(_rule(runaway=0.05, cut=0.5), points, sign=-1.0)
     np.testing.assert_array_equal(traction, braking)
     assert traction[-1] <= 0.5 * traction[-2] + 1e-6
 
 
 def test_a_new_batch_size_starts_every_row_afresh():
-    agent = SeekingWSP(NAMES)
+    agent = _rule()
     _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
     observations = np.concatenate([_observation(0.10, 0.002), _observation(0.10, 0.002)])
     agent.predict(observations)  # two rows: no episode start given, but a new batch
@@ -103,7 +113,7 @@ def test_a_new_batch_size_starts_every_row_afresh():
 
 
 def test_a_setting_too_large_for_a_float_is_refused_on_load(tmp_path):
-    folder = SeekingWSP(NAMES).save(tmp_path / "seeking")
+    folder = _rule().save(tmp_path / "seeking")
     text = (folder / "agent.json").read_text().replace('"memory": 3.0', '"memory": 1' + "0" * 400)
     assert '"memory": 1000' in text
     (folder / "agent.json").write_text(text)
@@ -113,7 +123,7 @@ def test_a_setting_too_large_for_a_float_is_refused_on_load(tmp_path):
 
 def test_a_folder_saved_by_the_earlier_rule_is_refused(tmp_path):
     """Stop 24's settings had no pivot; this rule would not command what that one did."""
-    folder = SeekingWSP(NAMES).save(tmp_path / "stop-24")
+    folder = _rule().save(tmp_path / "stop-24")
     record = json.loads((folder / "agent.json").read_text())
     del record["settings"]["pivot"]
     (folder / "agent.json").write_text(json.dumps(record))
@@ -122,7 +132,7 @@ def test_a_folder_saved_by_the_earlier_rule_is_refused(tmp_path):
 
 
 def test_it_forgets_at_an_episode_start():
-    agent = SeekingWSP(NAMES, back=0.8)
+    agent = _rule(back=0.8)
     _limits(agent, [(0.05, 0.002), (0.05, 0.004)])
     assert (agent.predict(_observation(0.05, 0.006), episode_start=True)[0] + 1) / 2 == 1.0
 
@@ -146,7 +156,7 @@ def test_it_round_trips_through_a_folder(tmp_path):
 
 
 def test_after_a_cut_it_reaches_back_in_proportion_to_what_it_holds():
-    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.1)
+    agent = _rule(runaway=0.05, cut=0.25, rate=2.0, pivot=0.1)
     # a runaway cuts the share to 0.25; then the creepage falls (no tangent) and the rule reaches by 20 %
     limits = _limits(agent, [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)])
     np.testing.assert_allclose(limits[1:], [0.25, 0.25 * 1.2, 0.25 * 1.2 ** 2], rtol=1e-6)
@@ -155,16 +165,16 @@ def test_after_a_cut_it_reaches_back_in_proportion_to_what_it_holds():
 def test_below_the_pivot_it_reaches_by_a_fixed_step():
     points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
     # a cut to 0.25, below the pivot 0.5: fixed steps of 2/s x 0.1 s x 0.5 while the share is below it
-    limits = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.5), points)
+    limits = _limits(_rule(runaway=0.05, cut=0.25, rate=2.0, pivot=0.5), points)
     np.testing.assert_allclose(limits[1:], [0.25, 0.35, 0.45], rtol=1e-6)
     # a pivot of 1: stop 24's additive reach, 0.2 a decision
-    limits = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=1.0), points)
+    limits = _limits(_rule(runaway=0.05, cut=0.25, rate=2.0, pivot=1.0), points)
     np.testing.assert_allclose(limits[1:], [0.25, 0.45, 0.65], rtol=1e-6)
 
 
 def test_below_the_reach_speed_it_reaches_in_proportion_to_the_speed():
     points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
-    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.5, reach_speed=20.0)
+    agent = _rule(runaway=0.05, cut=0.25, rate=2.0, pivot=0.5, reach_speed=20.0)
     # at 10 m/s, half the reach: steps of 0.1 x 10 / 20 after a cut to 0.25
     np.testing.assert_allclose(_limits(agent, points, speed=10.0)[1:], [0.25, 0.30, 0.35], rtol=1e-6)
     # at 30 m/s (above the reach speed) the whole reach
@@ -176,7 +186,7 @@ def test_below_the_reach_speed_it_reaches_in_proportion_to_the_speed():
 
 def test_a_reach_speed_of_zero_reaches_alike_at_every_speed():
     points = [(0.02, 0.002), (0.03, 0.06), (0.03, 0.01), (0.03, 0.005)]
-    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25, rate=2.0, pivot=0.5, reach_speed=0.0)
+    agent = _rule(runaway=0.05, cut=0.25, rate=2.0, pivot=0.5, reach_speed=0.0)
     np.testing.assert_array_equal(_limits(agent, points, speed=3.0), _limits(agent, points, speed=30.0))
 
 
@@ -186,14 +196,14 @@ def test_from_low_speed_the_speed_reach_slips_less():
     speed (3 against 10 when written)."""
     config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
     names = observation_names(config, drive=True)
-    events = [traction_metrics(run_traction(SeekingWSP(names, reach_speed=speed), 16, 1_000_000, config),
+    events = [traction_metrics(run_traction(_rule(names, reach_speed=speed), 16, 1_000_000, config),
                                config)["slip_events"] for speed in (0.0, 20.0)]
     assert events[1] < events[0] - 3
 
 
 def test_a_folder_saved_without_a_reach_speed_reaches_alike_at_every_speed(tmp_path):
     """Stop 25's rule had no reach_speed: loaded, it commands as it was saved."""
-    folder = SeekingWSP(NAMES).save(tmp_path / "stop-25")
+    folder = _rule().save(tmp_path / "stop-25")
     record = json.loads((folder / "agent.json").read_text())
     del record["settings"]["reach_speed"]
     (folder / "agent.json").write_text(json.dumps(record))
@@ -206,12 +216,121 @@ def test_a_folder_saved_without_a_reach_speed_reaches_alike_at_every_speed(tmp_p
 def test_a_reach_speed_needs_the_measured_speed():
     names = tuple(n for n in NAMES if n != "speed_ratio")
     with pytest.raises(AgentError, match="speed_ratio"):
-        SeekingWSP(names, reach_speed=20.0)
-    assert SeekingWSP(names, reach_speed=0.0).reach_speed == 0.0
+        _rule(names, reach_speed=20.0)
+    assert _rule(names, reach_speed=0.0).reach_speed == 0.0
+
+
+def test_the_spin_factor_is_the_wheelsets_spin_inertia_over_its_lever():
+    """(I_L + I_R) / (2 N r_o^2): 200 kg m^2 over 2 x 58.84 kN x (0.5 m)^2 for the paper's wheelset; over
+    2 x 54.53 kN (the Manchester vehicle's axle load of 11.12 t, halved) x (0.46 m)^2 for the realistic one."""
+    assert spin_factor(PAPER_WHEELSET) == pytest.approx(200.0 / (2 * 58.84e3 * 0.25), rel=1e-12)
+    axle_load = (1813.0 + 2615.0 / 2 + 32000.0 / 4) * 9.80665
+    assert spin_factor(REALISTIC_WHEELSET) == pytest.approx(200.0 / (axle_load * 0.46 ** 2), rel=1e-9)
+
+
+def test_the_rails_force_is_the_drives_less_what_spun_the_wheelset_up():
+    agent = _rule(spin_factor=0.01, decision_interval=0.1)
+    # 0.1 of adhesion in use; the creepage rose by 1 % to 5 % at 10 m/s (r_o dω/dt = 10 x 0.01 / 0.1 = 1 m/s^2:
+    # 0.01 of adhesion) while the speed rose by 0.05 m/s ((1 + 0.05) x 0.5 m/s^2: 0.00525)
+    rail = agent.rail_adhesion(np.array([0.1]), np.array([0.05]), np.array([0.01]), np.array([10.0]),
+                               np.array([0.05]))
+    np.testing.assert_allclose(rail, [0.1 - 0.01 - 0.00525], rtol=1e-12)
+
+
+def test_the_measured_rail_force_follows_the_plants_creep_force():
+    """From 6-8 m/s under a high demand (training-condition episodes), on decisions past 3 % creepage where the
+    wheel spins up or down, the rail's force measured from the spin is nearer the plant's own creep force
+    (info's adhesion_used) than the drive's adhesion in use is: the observer sees what the drive does not (mean
+    error 0.024 against 0.039 and 0.013 against 0.019 on these two episodes, under the chosen rule, when
+    written)."""
+    config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
+    names = observation_names(config, drive=True)
+    measuring = SeekingWSP(names, spin_factor=spin_factor(config.plant_params))
+    column = {name: names.index(name) for name in ("torque_ratio", "speed_ratio")}
+    env = gym.make("WheelRail/TractionControl-v0", speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
+    drive_error, observer_error = [], []
+    for seed in (1_000_003, 1_000_005):
+        agent = SeekingWSP(names)
+        observation, _ = env.reset(seed=seed)
+        for step in range(300):
+            before = observation
+            observation, _, terminated, truncated, info = env.step(agent.predict(observation,
+                                                                                 episode_start=step == 0))
+            creepage, creepage_before = (0.5 * (o[names.index("creepage_left_percent")]
+                                                + o[names.index("creepage_right_percent")]) / 100.0
+                                         for o in (observation, before))
+            speed, speed_before = (o[column["speed_ratio"]] * MAX_SPEED for o in (observation, before))
+            adhesion = observation[column["torque_ratio"]] * ADHESION_REFERENCE
+            if creepage > 0.03:
+                rail = measuring.rail_adhesion(np.array([adhesion]), np.array([creepage]),
+                                               np.array([creepage - creepage_before]), np.array([speed]),
+                                               np.array([speed - speed_before]))[0]
+                drive_error.append(abs(adhesion - info["adhesion_used"]))
+                observer_error.append(abs(rail - info["adhesion_used"]))
+            if terminated or truncated:
+                break
+    assert len(drive_error) > 50
+    assert np.mean(observer_error) < 0.75 * np.mean(drive_error)
+
+
+def test_a_runaway_cut_goes_no_higher_than_back_of_the_rails_measured_force():
+    agent = _rule(back=0.9, cut=0.5, runaway=0.05)
+    # both run away from a share of 0.8 of a demand of 0.4; the first rail gives 0.04 (0.9 x 0.04 / 0.4 = 0.09,
+    # under the cut's 0.4), the second 0.36 (0.81: the cut is lower); no demand: the cut alone
+    limit, _ = agent.update(np.full(3, 0.8), np.zeros(3), np.zeros(3), np.full(3, 0.02), np.full(3, 0.06),
+                            rail=np.array([0.04, 0.36, 0.04]), demand=np.array([0.4, 0.4, 0.0]))
+    np.testing.assert_allclose(limit, [0.09, 0.4, 0.4], rtol=1e-12)
+
+
+def test_with_a_spin_factor_the_runaway_cut_reads_the_rails_force():
+    points = [(0.02, 0.002), (0.03, 0.06)]
+    # 25 m/s steady, the creepage rose 5.8 % in 0.1 s: 14.5 m/s^2 x 0.001 s^2/m spun the wheelset up, so the rail
+    # gives 0.03 - 0.0145 of the demand's 0.4: 0.9 x 0.0155 / 0.4 of the demand, under the cut's 0.25
+    observing = _rule(runaway=0.05, cut=0.25, back=0.9, spin_factor=0.001)
+    np.testing.assert_allclose(_limits(observing, points)[-1], 0.9 * 0.0155 / 0.4, rtol=1e-5)
+    np.testing.assert_allclose(_limits(_rule(runaway=0.05, cut=0.25), points)[-1], 0.25, rtol=1e-6)
+
+
+def test_a_lead_tests_the_runaway_a_decision_ahead():
+    # the creepage rose by 2.8 % to 3 %: under the runaway's 5 % as measured, over it a decision ahead
+    points = [(0.02, 0.002), (0.03, 0.03)]
+    assert _limits(_rule(runaway=0.05, cut=0.25, lead=0.0), points)[-1] == pytest.approx(1.0)
+    assert _limits(_rule(runaway=0.05, cut=0.25, lead=1.0), points)[-1] == pytest.approx(0.25)
+    assert _limits(_rule(runaway=0.05, cut=0.25, lead=0.5), points)[-1] == pytest.approx(1.0)
+
+
+def test_a_folder_saved_without_a_spin_factor_or_lead_cuts_by_the_cut_alone(tmp_path):
+    """Stop 26's rule had neither: loaded, it commands as it was saved."""
+    folder = _rule(cut=0.25, spin_factor=0.001, lead=1.0).save(tmp_path / "stop-26")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["spin_factor"], record["settings"]["lead"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    loaded = load_agent(folder)
+    assert loaded.settings() == {**record["settings"], "spin_factor": 0.0, "lead": 0.0}
+    points = [(0.02, 0.002), (0.03, 0.06)]
+    assert _limits(loaded, points)[-1] == pytest.approx(0.25)
+
+
+def test_each_vehicle_gets_its_own_spin_factor():
+    """The chosen rule reads the rail's force through the spin of the environment's own wheelset: the default
+    (the realistic one's, where it was chosen), the paper's on the paper's model, in a baseline and in a residual
+    policy's base alike."""
+    assert SeekingWSP(NAMES).spin_factor == spin_factor(REALISTIC_WHEELSET)
+    assert build_baseline("seeking-wsp").spin_factor == spin_factor(REALISTIC_WHEELSET)
+    paper = {"model": "paper"}
+    assert build_baseline("seeking-wsp", paper).spin_factor == spin_factor(PAPER_WHEELSET)
+    names = observation_names(make_config(**paper), drive=True)
+    assert base_rule(names, paper).spin_factor == spin_factor(PAPER_WHEELSET)
+
+
+def test_a_spin_factor_needs_the_measured_speed():
+    names = tuple(n for n in NAMES if n != "speed_ratio")
+    with pytest.raises(AgentError, match="speed_ratio"):
+        SeekingWSP(names, reach_speed=0.0, spin_factor=0.001)
 
 
 def test_repeated_cuts_stop_at_the_floor():
-    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.25)
+    agent = _rule(runaway=0.05, cut=0.25)
     limits = _limits(agent, [(0.03, 0.06 + 0.001 * i) for i in range(6)])
     assert limits[-1] == pytest.approx(SEEK_FLOOR, rel=1e-6)
 
@@ -219,8 +338,8 @@ def test_repeated_cuts_stop_at_the_floor():
 def test_a_zero_demand_keeps_the_last_direction():
     """Braking, then a decision with no demand: the creepage is still read in the braking direction."""
     braking = [(0.02, 0.002), (0.03, 0.01), (0.031, 0.06)]
-    reference = _limits(SeekingWSP(NAMES, runaway=0.05, cut=0.5), braking, sign=-1.0)
-    agent = SeekingWSP(NAMES, runaway=0.05, cut=0.5)
+    reference = _limits(_rule(runaway=0.05, cut=0.5), braking, sign=-1.0)
+    agent = _rule(runaway=0.05, cut=0.5)
     observations = [_observation(a, s, sign=-1.0) for a, s in braking]
     observations[2][0, NAMES.index("demand_ratio")] = 0.0
     shares = [(float(agent.predict(o, episode_start=i == 0).reshape(-1)[0]) + 1) / 2
@@ -230,11 +349,12 @@ def test_a_zero_demand_keeps_the_last_direction():
 
 @pytest.mark.parametrize("settings", [{"share": 1.0}, {"back": 0.0}, {"cut": 1.0}, {"cut": 0.0}, {"pivot": 0.0},
                                       {"pivot": 1.5}, {"rate": 0.0}, {"reach_speed": -1.0},
-                                      {"reach_speed": float("inf")},
+                                      {"reach_speed": float("inf")}, {"spin_factor": -0.001},
+                                      {"spin_factor": 1.0}, {"lead": -0.5}, {"lead": 3.0},
                                       {"runaway": float("nan")}, {"memory": -1.0}, {"min_rise": True}])
 def test_impossible_settings_are_refused(settings):
     with pytest.raises(AgentError, match="seeking protection"):
-        SeekingWSP(NAMES, **settings)
+        _rule(**settings)
 
 
 def test_it_needs_the_drive_torque():
