@@ -172,9 +172,11 @@ def test_a_rule_saved_without_a_reach_speed_corrects_the_rule_it_was_trained_on(
 
 
 def test_the_shipped_correction_runs_the_rule_it_was_trained_on():
-    """models/ppo-wsp-seeking corrects stop 25's rule (a pivot of 0.7, no reach speed), not today's default."""
+    """models/ppo-wsp-seeking corrects stop 25's rule (a pivot of 0.7, no reach speed, neither a lead nor the
+    spin), not today's default."""
     shipped = load_agent(Path(__file__).resolve().parents[2] / "models" / "ppo-wsp-seeking")
     assert shipped.rule.pivot == 0.7 and shipped.rule.reach_speed == 0.0
+    assert shipped.rule.spin_factor == 0.0 and shipped.rule.lead == 0.0
 
 
 def test_it_asks_for_the_decision_interval_of_its_rule(trained):

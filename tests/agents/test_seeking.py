@@ -193,11 +193,21 @@ def test_a_reach_speed_of_zero_reaches_alike_at_every_speed():
 def test_from_low_speed_the_speed_reach_slips_less():
     """From 6-8 m/s under a high demand (16 training-condition episodes), where a wheel runs away within a
     decision, the reach in proportion to the speed ends fewer episodes in a slip than the reach alike at every
-    speed (3 against 10 when written)."""
+    speed (5 against 12 when written, cutting by the cut alone)."""
     config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
     names = observation_names(config, drive=True)
     events = [traction_metrics(run_traction(_rule(names, reach_speed=speed), 16, 1_000_000, config),
                                config)["slip_events"] for speed in (0.0, 20.0)]
+    assert events[1] < events[0] - 3
+
+
+def test_from_low_speed_the_lead_slips_less():
+    """On the same episodes, the chosen rule's runaway test a decision ahead ends fewer episodes in a slip than
+    the same rule's test on the creepage as measured (2 against 8 when written)."""
+    config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
+    names = observation_names(config, drive=True)
+    events = [traction_metrics(run_traction(SeekingWSP(names, lead=lead), 16, 1_000_000, config),
+                               config)["slip_events"] for lead in (0.0, 1.0)]
     assert events[1] < events[0] - 3
 
 
