@@ -160,9 +160,7 @@ def load_agents(runs: list[Path] | None, models: Path, baselines: bool) -> dict[
         name = agent.kind if agent.kind not in agents else f"{agent.kind} ({folder.name})"
         agents[name] = agent
     if baselines:
-        for kind in BASELINES:
-            if kind not in agents:
-                agents[kind] = build_baseline(kind)
+        add_baselines(agents, set(agents))
     order = list(AGENTS)  # the registry's order: the paper's rule first, the baselines last
     return dict(sorted(agents.items(), key=lambda item: order.index(item[1].kind) if item[1].kind in order
                        else len(order)))  # a wrapper (guarded, stable) after the registry's kinds
@@ -180,10 +178,18 @@ def load_sweep(sweep: Path, baselines: bool) -> dict[str, Agent]:
         for seed, folder in sorted(runs[kind].items()):
             agents[f"{kind}/seed-{seed}"] = load_agent(folder)
     if baselines:
-        for kind in BASELINES:
-            if kind not in runs:
-                agents[kind] = build_baseline(kind)
+        add_baselines(agents, set(runs))
     return agents
+
+
+def add_baselines(agents: dict[str, Agent], present: set[str]) -> None:
+    """Add to ``agents`` every baseline whose kind is not in ``present``, built for the wheelset model the loaded
+    agents learned on where they name one (the seeking rule reads that vehicle's spin), else the default."""
+    models = {agent.required_env_options.get("model") for agent in agents.values()} - {None}
+    options = {"model": models.pop()} if len(models) == 1 else None  # several: evaluation refuses them anyway
+    for kind in BASELINES:
+        if kind not in present:
+            agents[kind] = build_baseline(kind, options)
 
 
 #: The figures the over-seeds table prints (results.json's "over_seeds" holds every numeric one).

@@ -26,10 +26,10 @@ Between two decisions where the creepage rose by more than ``min_rise`` it forms
 recently (forgotten with time constant ``memory`` seconds, so a new rail sets its own). Then, for the allowed
 share ``L`` of the demand (1 at an episode's start):
 
-* the axle creepage, extrapolated ``lead`` decisions ahead (``s + lead x`` its rise since the last decision),
-  above ``runaway`` (the wheel runs away past any peak): ``L <- max(FLOOR, min(cut x L, back x a_rail / D))``,
-  with ``a_rail`` the rail's force measured from the wheelset's spin and ``D`` the demand as adhesion (below;
-  a ``spin_factor`` of 0 cuts by ``cut x L`` alone);
+* the axle creepage, extrapolated ``lead`` decisions ahead while it rises (``s + lead x`` its rise since the
+  last decision, where it rose), above ``runaway`` (the wheel runs away past any peak):
+  ``L <- max(FLOOR, min(cut x L, back x a_rail / D))``, with ``a_rail`` the rail's force measured from the
+  wheelset's spin and ``D`` the demand as adhesion (below; a ``spin_factor`` of 0 cuts by ``cut x L`` alone);
 * else, the knee (the creepage rose and the torque did not, or the tangent fell below ``share x k``):
   ``L <- max(FLOOR, back x L)``, a small step back below the knee;
 * else ``L <- min(1, L + g(v) x rate x decision_interval x max(L, pivot))``: reach for more, in proportion to
@@ -73,23 +73,25 @@ measured creepage is a mean over the last decision, so it lags the wheel: a trac
 wheel ran at 12 %. And a cut to a fixed share can leave a command several times a low rail's force past its peak
 (a cut to 0.25 left 3.6 times it), so the wheel runs on. The rule now answers both from what the drive measures:
 
-* ``lead``: the runaway test reads the creepage extrapolated ``lead`` decisions ahead, ``s + lead x ds``, so a
-  wheel that is spinning up is caught a decision earlier;
+* ``lead``: the runaway test reads the creepage extrapolated ``lead`` decisions ahead while it rises, ``s +
+  lead x max(ds, 0)``, so a wheel that is spinning up is caught a decision earlier (and one that is slowing back
+  is not released before its creepage is under the test);
 * ``spin_factor`` (s^2/m, :func:`spin_factor` of the vehicle's own wheelset, ``(I_L + I_R) / (2 N r_o^2)``: a
   property of the vehicle, never of the rail): the rail's force is the drive's adhesion in use less what spun
   the wheelset up (:meth:`SeekingWSP.rail_adhesion`, ``a - spin_factor x (v ds/dt + (1 + s) dv/dt)``, the
   paper's eqs. (8)-(9) summed over both wheels and seen through its eq. (1); the observer of the adhesive force
-  of Spiryagin, Lee and Yoo 2008), and a runaway cuts to no more than ``back`` of it, so the torque falls
-  below what the rail gives and the wheel decelerates back. On low-speed training episodes its error against the
-  plant's creep force is about 0.6 of the drive's adhesion in use's (tested).
+  of Spiryagin, Lee and Yoo 2008; the drive's reports are interval means, so ``a`` is taken over the two
+  intervals the differences span), and a runaway cuts to no more than ``back`` of it, so the torque falls below
+  what the rail gave and the wheel decelerates back. On low-speed training episodes, past 3 % creepage, it is
+  within 0.001 of the plant's own creep force on average, where the drive's adhesion in use is 0.02 off
+  (tested, traction and braking).
 
 Stop 27's grid (72 settings, validation only) found the lead to take the most slips away (at stop 26's settings a
-lead of one decision took the low-speed slips from 24 to 12, the events of the three parts from 32 to 17) and the
-measured force to set the depth that a shallower nominal cut leaves: with a cut of 0.5 it takes 12-35 % of the
-events away (with a cut of 0.25, which is deeper than the force's cap on most runaways, it changes little). The
-rule chose a cut of 0.5 capped by the rail's force, a lead of a decision, a pivot of 0.7 and a reach speed of 15
-m/s: more utilisation (0.898 against 0.879) at 39 validation events against stop 26's 32 and the conventional
-rule's 45.
+lead of one decision takes the low-speed slips from 24 to 12, the events of the three parts from 32 to 18) and the
+measured force to set the depth that a shallower nominal cut leaves: with a cut of 0.5 it takes 12-41 % of the
+events away (with a cut of 0.25, deeper than the force's cap on most runaways, at most 4 %). The rule chose a cut
+of 0.5 capped by the rail's force, a lead of a decision, a pivot of 0.7 and a reach speed of 15 m/s: more
+utilisation (0.897 against 0.879) at 35 validation events against stop 26's 32 and the conventional rule's 45.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
@@ -122,12 +124,12 @@ from .wsp import _Rule
 #: training rails, by the rule fixed before it ran (stop 26's): among settings with no more slip and slide events
 #: (summed over the three parts) than the conventional protection on the same episodes (reactive-wsp: 0.8408 / 5
 #: traction, 0.8428 / 12 braking, 0.8132 / 28 low-speed), the highest mean utilisation whose stopping runs all stop.
-#: Chosen, of 72 settings: traction 0.9071 / 4 events, braking 0.9080 / 13, low-speed 0.8800 / 22 (39 events
-#: against 45, mean utilisation 0.8984); every stopping run stopped, extension 0.171 against reactive-wsp's 0.205
-#: (2-core AMD EPYC, 804 s on Ray). Stop 26's settings (cut 0.25, pivot 1, reach speed 20 m/s, neither the spin
-#: nor a lead) gave 0.8923 / 2, 0.8918 / 6 and 0.8539 / 24 (32 events, 0.8793). The braking part's 13 slides are
-#: one above the conventional rule's: the rule sums the parts.
-SEEK_SHARE = 0.7
+#: Chosen, of 72 settings: traction 0.9070 / 4 events, braking 0.9064 / 10, low-speed 0.8759 / 21 (35 events
+#: against 45, within the conventional rule's in every part; mean utilisation 0.8965); every stopping run stopped,
+#: extension 0.159 against reactive-wsp's 0.205 (2-core AMD EPYC, 769 s on Ray). Stop 26's settings (cut 0.25,
+#: pivot 1, reach speed 20 m/s, neither the spin nor a lead) gave 0.8923 / 2, 0.8918 / 6 and 0.8539 / 24 (32
+#: events, 0.8793). (A first run, with the observer out of step by half a decision and a lead that also read a
+#: falling creepage ahead, chose the same settings: docs/agents.md, "It cuts to the rail's measured force".)
 SEEK_SHARE = 0.7
 SEEK_BACK = 0.9
 SEEK_RATE = 2.0
@@ -258,9 +260,9 @@ class SeekingWSP(_Rule):
         self._direction = np.where(demand != 0, np.sign(demand), self._direction)
         d = self._direction  # differences of this decision's and the last, signed in the demand's direction
         rail = None
-        if self.spin_factor > 0:
-            rail = d * self.rail_adhesion(torque_ratio * ADHESION_REFERENCE, creepage, creepage - self._creepage,
-                                          speed, speed - self._speed_before)
+        if self.spin_factor > 0:  # over the two intervals that the differences of interval means span
+            rail = d * self.rail_adhesion(0.5 * (torque_ratio + self._torque_ratio) * ADHESION_REFERENCE, creepage,
+                                          creepage - self._creepage, speed, speed - self._speed_before)
         self._limit, self._reference = self.update(
             self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
             d * (creepage - self._creepage), d * creepage, speed,
@@ -274,10 +276,18 @@ class SeekingWSP(_Rule):
                       speed: np.ndarray, rise_speed: np.ndarray) -> np.ndarray:
         """The rail's creep force over ``2 N`` (-, signed as the drive's) measured from the drive's adhesion in use
         ``adhesion`` (torque / (2 N r_o), -) less what spun the wheelset up: ``spin_factor x r_o dω/dt``, with
-        ``r_o ω = v (1 + s)`` (the paper's eq. (1)) differentiated over one decision, ``r_o dω/dt = v ds/dt +
-        (1 + s) dv/dt``, from the axle creepage ``creepage`` and the measured speed ``speed`` (m/s) and their rises
-        since the last decision (the wheelset's spin, eqs. (8)-(9) summed over both wheels; the observer of the
-        adhesive force of Spiryagin, Lee and Yoo 2008)."""
+        ``r_o ω = v (1 + s)`` (the wheel speed through the measured creepage's definition, the paper's eq. (1))
+        differentiated over one decision, ``r_o dω/dt = v ds/dt + (1 + s) dv/dt``, from the axle creepage
+        ``creepage`` and the measured speed ``speed`` (m/s) and their rises since the last decision (the
+        wheelset's spin, eqs. (8)-(9) summed over both wheels; the observer of the adhesive force of Spiryagin,
+        Lee and Yoo 2008).
+
+        The creepage, speed and torque the drive reports are means over a decision interval, so the rise of two
+        such means is the acceleration over the two intervals it spans, centred on the boundary between them:
+        ``adhesion`` must be the drive's adhesion in use over the same two intervals (the mean of the two
+        interval means, as :meth:`predict` passes it). Then the estimate is the rail's force over those two
+        intervals; the last interval's adhesion alone would put half the last torque step into it (an error of
+        0.015 against 0.0008 past 3 % creepage on low-speed training episodes)."""
         spin_up = speed * rise_creepage + (1.0 + creepage) * rise_speed
         return adhesion - self.spin_factor * spin_up / self.decision_interval
 
@@ -298,7 +308,7 @@ class SeekingWSP(_Rule):
         reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
         raised = np.minimum(1.0, limit + self.reach_scale(speed) * self.rate * self.decision_interval
                             * np.maximum(limit, self.pivot))
-        runaway = creepage + self.lead * rise_creepage > self.runaway
+        runaway = creepage + self.lead * np.maximum(rise_creepage, 0.0) > self.runaway  # ahead only as it rises
         cut = self.cut * limit
         if rail is not None and demand is not None:
             asked = demand > 1e-9  # the rail's share of the demand, where there is a demand

@@ -182,15 +182,19 @@ def _validate(agent: Agent, seed: int, options: dict[str, Any]) -> dict[str, Any
 
 
 def build_baseline(kind: str, options: dict[str, Any] | None = None) -> Agent:
-    """A WSP baseline for TractionControl with ``options`` (its features; the reactive rule's decision rate)."""
+    """A WSP baseline for TractionControl with ``options`` (its features; the reactive rule's decision rate; the
+    seeking rule's spin factor, of the options' wheelset, which it then records as its :attr:`Agent.env_model`)."""
     config = make_config(**(options or {}))
     names = observation_names(config, drive=True)
     if kind == ReactiveWSP.kind:
         return ReactiveWSP(names, config.slip_threshold, config.slip_cut, config.slip_recovery,
                            config.decision_interval)
     if kind == SeekingWSP.kind:
-        return SeekingWSP(names, spin_factor=vehicle_spin_factor(config.plant_params),
-                          decision_interval=config.decision_interval)
+        seeking = SeekingWSP(names, spin_factor=vehicle_spin_factor(config.plant_params),
+                             decision_interval=config.decision_interval)
+        if seeking.spin_factor > 0:  # it reads this vehicle's spin: its episodes must run this wheelset model
+            seeking.env_model = config.model
+        return seeking
     return AGENTS[kind](names)
 
 

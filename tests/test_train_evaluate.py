@@ -100,6 +100,29 @@ def test_evaluate_loads_a_saved_guarded_folder_after_the_registered_kinds(tmp_pa
     assert list(agents)[-1] == "guarded" and "reactive-wsp" in agents  # a wrapper kind sorts after the registry's
 
 
+def test_evaluate_builds_the_baselines_for_the_model_the_agents_learned_on(tmp_path):
+    """The seeking rule reads the vehicle's spin: beside agents of the paper's model it is built for the paper's
+    wheelset (and must run that model), beside none for the default's."""
+    import evaluate
+    from agents.seeking import spin_factor
+    from agents.wsp import FullTorque
+    from wheelrail_env.envs.config import make_config
+    from wheelrail_env.envs.observation import observation_names
+    from wheelrail_env.physics.params import PAPER_WHEELSET, REALISTIC_WHEELSET
+
+    names = observation_names(make_config(model="paper"), drive=True)
+    paper = FullTorque(names)
+    paper.env_model = "paper"  # as train.py records a learned agent's
+    agents = {"paper-agent": paper}
+    evaluate.add_baselines(agents, set(agents))
+    assert agents["seeking-wsp"].spin_factor == spin_factor(PAPER_WHEELSET)
+    assert agents["seeking-wsp"].required_env_options["model"] == "paper"
+    alone: dict = {}
+    evaluate.add_baselines(alone, set())
+    assert alone["seeking-wsp"].spin_factor == spin_factor(REALISTIC_WHEELSET)
+    assert alone["seeking-wsp"].required_env_options["model"] == "realistic"
+
+
 def test_utilisation_relative_to_the_peak_oracle_by_hand():
     import evaluate
 

@@ -201,14 +201,18 @@ def test_from_low_speed_the_speed_reach_slips_less():
     assert events[1] < events[0] - 3
 
 
-def test_from_low_speed_the_lead_slips_less():
-    """On the same episodes, the chosen rule's runaway test a decision ahead ends fewer episodes in a slip than
-    the same rule's test on the creepage as measured (2 against 8 when written)."""
+def test_from_low_speed_the_lead_and_the_measured_force_each_slip_less():
+    """From 6-8 m/s under a high demand (128 training-condition episodes), the chosen rule ends fewer episodes in
+    a slip than the same rule without its lead, or without the rail's measured force, and fewer than half as many
+    as with neither (14 against 20, 19 and 34 when written)."""
     config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
     names = observation_names(config, drive=True)
-    events = [traction_metrics(run_traction(SeekingWSP(names, lead=lead), 16, 1_000_000, config),
-                               config)["slip_events"] for lead in (0.0, 1.0)]
-    assert events[1] < events[0] - 3
+    variants = {"chosen": {}, "no lead": {"lead": 0.0}, "no spin": {"spin_factor": 0.0},
+                "neither": {"lead": 0.0, "spin_factor": 0.0}}
+    events = {name: traction_metrics(run_traction(SeekingWSP(names, **settings), 128, 1_000_000, config),
+                                     config)["slip_events"] for name, settings in variants.items()}
+    assert events["chosen"] < min(events["no lead"], events["no spin"])
+    assert 2 * events["chosen"] < events["neither"]
 
 
 def test_a_folder_saved_without_a_reach_speed_reaches_alike_at_every_speed(tmp_path):
@@ -247,40 +251,47 @@ def test_the_rails_force_is_the_drives_less_what_spun_the_wheelset_up():
     np.testing.assert_allclose(rail, [0.1 - 0.01 - 0.00525], rtol=1e-12)
 
 
-def test_the_measured_rail_force_follows_the_plants_creep_force():
-    """From 6-8 m/s under a high demand (training-condition episodes), on decisions past 3 % creepage where the
-    wheel spins up or down, the rail's force measured from the spin is nearer the plant's own creep force
-    (info's adhesion_used) than the drive's adhesion in use is: the observer sees what the drive does not (mean
-    error 0.024 against 0.039 and 0.013 against 0.019 on these two episodes, under the chosen rule, when
-    written)."""
+@pytest.mark.parametrize("env_id", ["WheelRail/TractionControl-v0", "WheelRail/BrakingControl-v0"])
+def test_the_measured_rail_force_follows_the_plants_creep_force(env_id):
+    """From 6-8 m/s under a high demand (training-condition episodes), on decisions past 3 % creepage, the
+    rail's force measured from the wheelset's spin over the last two decision intervals is the plant's own creep
+    force over them (info's adhesion_used) within 0.002 on average, where the drive's adhesion in use is 0.02
+    off (0.0008 against 0.023 in traction, 0.0009 against 0.019 braking, on three episodes when written)."""
     config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
     names = observation_names(config, drive=True)
     measuring = SeekingWSP(names, spin_factor=spin_factor(config.plant_params))
-    column = {name: names.index(name) for name in ("torque_ratio", "speed_ratio")}
-    env = gym.make("WheelRail/TractionControl-v0", speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
+    env = gym.make(env_id, speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
+
+    def read(observation: np.ndarray, name: str) -> float:
+        return float(observation[names.index(name)])
+
+    def creepage(observation: np.ndarray) -> float:
+        return 0.5 * (read(observation, "creepage_left_percent") + read(observation, "creepage_right_percent")) / 100
+
     drive_error, observer_error = [], []
-    for seed in (1_000_003, 1_000_005):
+    for seed in (1_000_003, 1_000_005, 1_000_007):
         agent = SeekingWSP(names)
         observation, _ = env.reset(seed=seed)
+        rail_before = None
         for step in range(300):
             before = observation
             observation, _, terminated, truncated, info = env.step(agent.predict(observation,
                                                                                  episode_start=step == 0))
-            creepage, creepage_before = (0.5 * (o[names.index("creepage_left_percent")]
-                                                + o[names.index("creepage_right_percent")]) / 100.0
-                                         for o in (observation, before))
-            speed, speed_before = (o[column["speed_ratio"]] * MAX_SPEED for o in (observation, before))
-            adhesion = observation[column["torque_ratio"]] * ADHESION_REFERENCE
-            if creepage > 0.03:
-                rail = measuring.rail_adhesion(np.array([adhesion]), np.array([creepage]),
-                                               np.array([creepage - creepage_before]), np.array([speed]),
-                                               np.array([speed - speed_before]))[0]
+            adhesion, adhesion_before = (read(o, "torque_ratio") * ADHESION_REFERENCE for o in (observation, before))
+            if rail_before is not None and abs(creepage(observation)) > 0.03:
+                speed, speed_before = (read(o, "speed_ratio") * MAX_SPEED for o in (observation, before))
+                rail = measuring.rail_adhesion(np.array([0.5 * (adhesion + adhesion_before)]),
+                                               np.array([creepage(observation)]),
+                                               np.array([creepage(observation) - creepage(before)]),
+                                               np.array([speed]), np.array([speed - speed_before]))[0]
+                truth = 0.5 * (info["adhesion_used"] + rail_before)  # the plant's, over the same two intervals
                 drive_error.append(abs(adhesion - info["adhesion_used"]))
-                observer_error.append(abs(rail - info["adhesion_used"]))
+                observer_error.append(abs(rail - truth))
+            rail_before = info["adhesion_used"]
             if terminated or truncated:
                 break
-    assert len(drive_error) > 50
-    assert np.mean(observer_error) < 0.75 * np.mean(drive_error)
+    assert len(drive_error) > 100
+    assert np.mean(observer_error) < 0.002 and np.mean(drive_error) > 0.01
 
 
 def test_a_runaway_cut_goes_no_higher_than_back_of_the_rails_measured_force():
@@ -294,10 +305,11 @@ def test_a_runaway_cut_goes_no_higher_than_back_of_the_rails_measured_force():
 
 def test_with_a_spin_factor_the_runaway_cut_reads_the_rails_force():
     points = [(0.02, 0.002), (0.03, 0.06)]
-    # 25 m/s steady, the creepage rose 5.8 % in 0.1 s: 14.5 m/s^2 x 0.001 s^2/m spun the wheelset up, so the rail
-    # gives 0.03 - 0.0145 of the demand's 0.4: 0.9 x 0.0155 / 0.4 of the demand, under the cut's 0.25
+    # 25 m/s steady, the creepage rose 5.8 % in 0.1 s: 14.5 m/s^2 x 0.001 s^2/m spun the wheelset up over the two
+    # intervals whose adhesion in use averages 0.025, so the rail gave 0.025 - 0.0145 of the demand's 0.4:
+    # 0.9 x 0.0105 / 0.4 of the demand, under the cut's 0.25
     observing = _rule(runaway=0.05, cut=0.25, back=0.9, spin_factor=0.001)
-    np.testing.assert_allclose(_limits(observing, points)[-1], 0.9 * 0.0155 / 0.4, rtol=1e-5)
+    np.testing.assert_allclose(_limits(observing, points)[-1], 0.9 * 0.0105 / 0.4, rtol=1e-5)
     np.testing.assert_allclose(_limits(_rule(runaway=0.05, cut=0.25), points)[-1], 0.25, rtol=1e-6)
 
 
@@ -307,6 +319,10 @@ def test_a_lead_tests_the_runaway_a_decision_ahead():
     assert _limits(_rule(runaway=0.05, cut=0.25, lead=0.0), points)[-1] == pytest.approx(1.0)
     assert _limits(_rule(runaway=0.05, cut=0.25, lead=1.0), points)[-1] == pytest.approx(0.25)
     assert _limits(_rule(runaway=0.05, cut=0.25, lead=0.5), points)[-1] == pytest.approx(1.0)
+    # a creepage of 8 % falling by 4 % a decision is still a runaway: the lead reads ahead only as it rises
+    falling = [(0.02, 0.002), (0.03, 0.12), (0.03, 0.08)]
+    np.testing.assert_allclose(_limits(_rule(runaway=0.05, cut=0.5, lead=1.0), falling)[1:], [0.5, 0.25],
+                               rtol=1e-6)
 
 
 def test_a_folder_saved_without_a_spin_factor_or_lead_cuts_by_the_cut_alone(tmp_path):
