@@ -62,8 +62,8 @@ under a high demand it slipped 27 times in 64 episodes against reactive-wsp's 11
 not the share. Stop 26's grid added ``reach_speed`` (0, off, to 30 m/s) and a low-speed validation part, and
 chose a pivot of 1 (a fixed step again, 0.2 of the demand at 20 m/s and above, 0.05 at 5 m/s) with a reach
 speed of 20 m/s. On the same 64 low-speed episodes it slipped 10 times against reactive-wsp's 11 (stop 25's
-rule: 27), at 0.846 utilisation against 0.803 (the choice's own 128 low-speed episodes: the settings below): at
-low speed it is now about as safe as the conventional rule, not safer. The validation cannot tell this fixed step
+rule: 27), at 0.846 utilisation against 0.803 (the choice's own 128 low-speed episodes: 24 slips against 28): at
+low speed it was about as safe as the conventional rule, not safer. The validation cannot tell this fixed step
 from stop 25's proportional reach at the same reach speed (the next setting, with a pivot of 0.7 and a rate of
 3, is 0.000002 behind in utilisation); the speed reach is what it shows to matter. It answers one mechanism of
 the low-speed runaway; the next paragraph answers the other two.
