@@ -259,14 +259,14 @@ class SeekingWSP(_Rule):
         self._direction[start] = 1.0
         self._direction = np.where(demand != 0, np.sign(demand), self._direction)
         d = self._direction  # differences of this decision's and the last, signed in the demand's direction
+        rise_creepage = creepage - self._creepage
         rail = None
         if self.spin_factor > 0:  # over the two intervals that the differences of interval means span
             rail = d * self.rail_adhesion(0.5 * (torque_ratio + self._torque_ratio) * ADHESION_REFERENCE, creepage,
-                                          creepage - self._creepage, speed, speed - self._speed_before)
+                                          rise_creepage, speed, speed - self._speed_before)
         self._limit, self._reference = self.update(
             self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
-            d * (creepage - self._creepage), d * creepage, speed,
-            rail=rail, demand=d * demand * ADHESION_REFERENCE)
+            d * rise_creepage, d * creepage, speed, rail=rail, demand=d * demand * ADHESION_REFERENCE)
         self._limit[start], self._reference[start] = 1.0, 0.0
         self._torque_ratio, self._creepage, self._speed_before = torque_ratio, creepage, speed
         actions = self._action(self._limit)
