@@ -26,7 +26,9 @@ SCRIPT = textwrap.dedent("""
     out = sys.argv[1]
     import evaluate
     from wheelrail_env.tools.cli import main
-    assert evaluate.main(["--episodes", "2", "--seconds", "1", "--out", out + "/evaluate"]) == 0
+    # A one-run stopping test from 6 m/s runs the same kernels as the default's 16 runs from 20 m/s, in 4 s not 110.
+    assert evaluate.main(["--episodes", "2", "--seconds", "1", "--stopping-episodes", "1", "--stopping-speed", "6",
+                          "--out", out + "/evaluate"]) == 0
     assert main(["simulate", "--seconds", "0.5", "--no-plot", "--csv", out + "/sim.csv", "--out", out + "/sim"]) == 0
     assert main(["estimate", out + "/sim.csv", "--no-plot", "--out", out + "/estimate"]) == 0
     assert main(["paper", "--seconds", "5", "--repeats", "1", "--no-plot", "--out", out + "/paper"]) == 0
