@@ -93,6 +93,21 @@ events away (with a cut of 0.25, deeper than the force's cap on most runaways, a
 of 0.5 capped by the rail's force, a lead of a decision, a pivot of 0.7 and a reach speed of 15 m/s: more
 utilisation (0.897 against 0.879) at 35 validation events against stop 26's 32 and the conventional rule's 45.
 
+A hold while the wheel climbs back (stop 28; off by default). Braking from 20 to 5 m/s under 0.15 on a validation
+rail whose force falls by a third past its peak (an exponential curve, peak 0.039 at 0.58 % creepage), the rule sat
+at 3.7-6.5 % creepage (its 10th to 90th percentiles) for the whole stop, at 0.63 of the peak's force, and stopped
+57 % longer than the ideal (the conventional rule 42 %): after each runaway cut the next decision's reach (0.14 of
+the demand, 0.021 of adhesion) raised the torque above the rail's force at the creepage it had reached, before the
+wheel had climbed back past the peak. ``hold_rise`` holds the share instead of reaching while a wheel cut on a
+runaway still recovers (its creepage falling at every decision since) and the rail's measured force rises by more
+than ``hold_rise`` a decision (:meth:`SeekingWSP.holds`): the falling side of the curve, climbing back to its peak.
+Where the force stays level as the creepage falls (a curve that falls little past its peak), it reaches as before.
+On the choice's 16 validation stopping runs a hold_rise of 0.001 stops 12.6 % longer than the ideal against 15.9 %
+(that rail 40 % against 57 %), every run stopped. But on the validation episodes from the environment's 15-30 m/s
+the hold delivers 0.007-0.010 less (the held share waits below the peak while the wheel settles), and stop 28's
+grid (32 settings: the hold 0 to 0.002, with cuts, pivots and leads around stop 27's choice) chose stop 27's
+settings again, without the hold: the choice reads the utilisation and asks only that every stopping run stop.
+
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by
 ``benchmarks/seeking_wsp.py``, never on a held-out curve. (That choice's stopping test, on training draws, was
@@ -129,7 +144,10 @@ from .wsp import _Rule
 #: extension 0.159 against reactive-wsp's 0.205 (2-core AMD EPYC, 769 s on Ray). Stop 26's settings (cut 0.25,
 #: pivot 1, reach speed 20 m/s, neither the spin nor a lead) gave 0.8923 / 2, 0.8918 / 6 and 0.8539 / 24 (32
 #: events, 0.8793). (A first run, with the observer out of step by half a decision and a lead that also read a
-#: falling creepage ahead, chose the same settings: docs/agents.md, "It cuts to the rail's measured force".)
+#: falling creepage ahead, chose the same settings: docs/agents.md, "It cuts to the rail's measured force".) Stop
+#: 28's grid (32 settings: cut 0.25/0.5, pivot 0.4/0.7, lead 0.5/1, hold_rise 0/0.0005/0.001/0.002, the rest as
+#: chosen; 369 s on Ray) chose the same settings, with no hold: every hold delivered 0.004-0.009 less mean
+#: utilisation than the same settings without it (0.006-0.008 at the chosen cut, pivot and lead).
 SEEK_SHARE = 0.7
 SEEK_BACK = 0.9
 SEEK_RATE = 2.0
@@ -156,6 +174,9 @@ SEEK_LEAD = 1.0
 #: chosen with the settings above: the rule's ``spin_factor`` is then :func:`spin_factor` of the vehicle's
 #: wheelset (:func:`vehicle_spin_factor`), 0 otherwise (stop 26's rule: settings saved without it load as 0).
 SEEK_OBSERVE_RAIL = True
+#: Least rise of the rail's measured force (adhesion, -) from one decision to the next that holds the command while
+#: a wheel recovers from a runaway (stop 28; 0: never held).
+SEEK_HOLD_RISE = 0.0
 
 
 def spin_factor(params: WheelsetParams) -> float:
@@ -181,7 +202,8 @@ SEEK_SPIN_FACTOR = vehicle_spin_factor(wheelset_params(EnvConfig.model))
 def saved_settings(settings: Mapping[str, Any], where: str) -> dict[str, Any]:
     """The keyword arguments that reproduce a saved rule's ``settings``: a ``reach_speed`` of 0 where they have
     none (stop 25's rule reached alike at every speed), a ``spin_factor`` and a ``lead`` of 0 where they have
-    none (stop 26's rule cut by ``cut`` alone, on the creepage as measured). Raise AgentError for settings without
+    none (stop 26's rule cut by ``cut`` alone, on the creepage as measured), a ``hold_rise`` of 0 where they have
+    none (stop 27's rule reached again at the next decision after a runaway cut). Raise AgentError for settings without
     a ``pivot``: they come from the rule of stop 24, which read creepage magnitudes and reached by a fixed step;
     this rule, given the same numbers, commands otherwise, so loading them would not reproduce what was saved or
     trained."""
@@ -189,7 +211,7 @@ def saved_settings(settings: Mapping[str, Any], where: str) -> dict[str, Any]:
         raise AgentError(f"{where}: seeking-wsp settings without a 'pivot' were saved by an earlier rule (creepage "
                          "magnitudes, a fixed reach) that this version does not reproduce; save it again (train.py "
                          "--agent seeking-wsp) or retrain the policy on this rule")
-    return {"reach_speed": 0.0, "spin_factor": 0.0, "lead": 0.0, **settings}
+    return {"reach_speed": 0.0, "spin_factor": 0.0, "lead": 0.0, "hold_rise": 0.0, **settings}
 
 
 class SeekingWSP(_Rule):
@@ -202,24 +224,29 @@ class SeekingWSP(_Rule):
                  rate: float = SEEK_RATE, runaway: float = SEEK_RUNAWAY, cut: float = SEEK_CUT,
                  memory: float = SEEK_MEMORY, min_rise: float = SEEK_MIN_RISE, pivot: float = SEEK_PIVOT,
                  reach_speed: float = SEEK_REACH_SPEED, spin_factor: float = SEEK_SPIN_FACTOR,
-                 lead: float = SEEK_LEAD, decision_interval: float = 0.1) -> None:
+                 lead: float = SEEK_LEAD, hold_rise: float = SEEK_HOLD_RISE,
+                 decision_interval: float = 0.1) -> None:
         super().__init__(feature_names)
         values = {"share": share, "back": back, "rate": rate, "runaway": runaway, "cut": cut, "memory": memory,
                   "min_rise": min_rise, "pivot": pivot, "reach_speed": reach_speed, "spin_factor": spin_factor,
-                  "lead": lead, "decision_interval": decision_interval}
+                  "lead": lead, "hold_rise": hold_rise, "decision_interval": decision_interval}
         for name, value in values.items():
             if not finite_number(value):
                 raise AgentError(f"the seeking protection's {name} must be a finite number, got {value!r}")
         if not (0 < share < 1 and 0 < back < 1 and 0 < cut < 1 and rate > 0 and runaway > 0 and memory > 0
                 and min_rise > 0 and 0 < pivot <= 1 and reach_speed >= 0 and 0 <= spin_factor < 1
-                and 0 <= lead <= 2 and decision_interval > 0):
+                and 0 <= lead <= 2 and 0 <= hold_rise < 1 and decision_interval > 0):
             raise AgentError("the seeking protection needs 0 < share < 1, 0 < back < 1, 0 < cut < 1, 0 < pivot <= 1, "
-                             "reach_speed >= 0, 0 <= spin_factor < 1 (s^2/m), 0 <= lead <= 2 and rate, "
+                             "reach_speed >= 0, 0 <= spin_factor < 1 (s^2/m), 0 <= lead <= 2, 0 <= hold_rise < 1 "
+                             "and rate, "
                              f"runaway, memory, min_rise, decision_interval > 0; got {values}")
         self.share, self.back, self.rate, self.runaway = float(share), float(back), float(rate), float(runaway)
         self.cut, self.memory, self.min_rise, self.pivot = float(cut), float(memory), float(min_rise), float(pivot)
         self.reach_speed, self.decision_interval = float(reach_speed), float(decision_interval)
-        self.spin_factor, self.lead = float(spin_factor), float(lead)
+        self.spin_factor, self.lead, self.hold_rise = float(spin_factor), float(lead), float(hold_rise)
+        if self.hold_rise > 0 and self.spin_factor == 0:
+            raise AgentError(f"{self.kind} with a hold_rise reads the rail's force measured from the wheelset's spin; "
+                             "it needs a spin_factor above 0")
         self._speed = self.feature_names.index("speed_ratio") if "speed_ratio" in self.feature_names else None
         if self._speed is None and (self.reach_speed > 0 or self.spin_factor > 0):
             raise AgentError(f"{self.kind} with a reach_speed or a spin_factor reads the measured speed_ratio; the "
@@ -242,6 +269,8 @@ class SeekingWSP(_Rule):
         self._direction = np.ones(batch)    # the demand's last nonzero direction, +1 traction, -1 braking
         self._reference = np.zeros(batch)   # the rail's recent largest tangent, adhesion per unit creepage
         self._speed_before = np.zeros(batch)  # measured speed at the previous decision, m/s
+        self._rail_before = np.zeros(batch)  # the rail's measured force at the previous decision, - (signed as d)
+        self._recovering = np.zeros(batch, dtype=bool)  # cut on a runaway, the creepage falling ever since
 
     def predict(self, observation: Any, *, episode_start: Any = None,
                 info: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
@@ -260,14 +289,19 @@ class SeekingWSP(_Rule):
         self._direction = np.where(demand != 0, np.sign(demand), self._direction)
         d = self._direction  # differences of this decision's and the last, signed in the demand's direction
         rise_creepage = creepage - self._creepage
-        rail = None
+        rail, hold = None, None
         if self.spin_factor > 0:  # over the two intervals that the differences of interval means span
             rail = d * self.rail_adhesion(0.5 * (torque_ratio + self._torque_ratio) * ADHESION_REFERENCE, creepage,
                                           rise_creepage, speed, speed - self._speed_before)
+            if self.hold_rise > 0:
+                hold = self.holds(self._recovering, d * rise_creepage, rail - self._rail_before)
+            self._rail_before = rail
         self._limit, self._reference = self.update(
             self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
-            d * rise_creepage, d * creepage, speed, rail=rail, demand=d * demand * ADHESION_REFERENCE)
-        self._limit[start], self._reference[start] = 1.0, 0.0
+            d * rise_creepage, d * creepage, speed, rail=rail, demand=d * demand * ADHESION_REFERENCE, hold=hold)
+        self._recovering = self.runs_away(d * creepage, d * rise_creepage) | (
+            self._recovering & (d * rise_creepage < -self.min_rise))
+        self._limit[start], self._reference[start], self._recovering[start] = 1.0, 0.0, False
         self._torque_ratio, self._creepage, self._speed_before = torque_ratio, creepage, speed
         actions = self._action(self._limit)
         return actions[0] if single else actions
@@ -291,16 +325,33 @@ class SeekingWSP(_Rule):
         spin_up = speed * rise_creepage + (1.0 + creepage) * rise_speed
         return adhesion - self.spin_factor * spin_up / self.decision_interval
 
+    def runs_away(self, creepage: np.ndarray, rise_creepage: np.ndarray) -> np.ndarray:
+        """(B,) bool: the runaway test on the axle creepage ``creepage`` (-) that rose by ``rise_creepage`` (-)
+        since the last decision, both signed in the demand's direction: ``creepage + lead x max(rise, 0)`` above
+        ``runaway`` (read ahead only while the creepage rises)."""
+        return creepage + self.lead * np.maximum(rise_creepage, 0.0) > self.runaway
+
+    def holds(self, recovering: np.ndarray, rise_creepage: np.ndarray, rise_rail: np.ndarray) -> np.ndarray:
+        """(B,) bool: whether the command is held rather than raised (stop 28). A wheel cut on a runaway
+        (``recovering``: cut on a runaway, the creepage falling at every decision since) whose creepage still
+        falls (``rise_creepage`` below ``-min_rise``, -) while the rail's measured force rises by more than
+        ``hold_rise`` (``rise_rail``, -, both signed in the demand's direction) is on the falling side of the
+        creep curve, climbing back to its peak: more torque now would stop the climb (the torque a cut leaves
+        is below the force at the creepage it cut at, but above the force one decision's reach later). Where
+        the force stays level as the creepage falls, past the peak of a curve that falls little, the rule
+        reaches as before."""
+        return recovering & (rise_creepage < -self.min_rise) & (rise_rail > self.hold_rise)
+
     def update(self, limit: np.ndarray, reference: np.ndarray, rise_adhesion: np.ndarray,
                rise_creepage: np.ndarray, creepage: np.ndarray,
                speed: np.ndarray | float = math.inf, *, rail: np.ndarray | None = None,
-               demand: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               demand: np.ndarray | None = None, hold: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The next allowed share of the demand and reference tangent (B,) after a decision whose adhesion in use
         and axle creepage rose by ``rise_adhesion`` and ``rise_creepage`` (-) to an axle creepage ``creepage``
         (-), all signed in the demand's direction, at a measured speed ``speed`` (m/s): the rule of the module
         docstring. ``rail`` (:meth:`rail_adhesion`) and ``demand`` (the demand as adhesion, -), both signed in
         the demand's direction, deepen the runaway cut to ``back`` of the rail's measured force (None: the cut
-        alone)."""
+        alone); where ``hold`` (:meth:`holds`; None: nowhere), the share stays where it would have been raised."""
         rising = rise_creepage > self.min_rise
         tangent = rise_adhesion / np.where(rising, rise_creepage, 1.0)
         reference = reference * math.exp(-self.decision_interval / self.memory)
@@ -308,7 +359,9 @@ class SeekingWSP(_Rule):
         reference = np.where(rising & (rise_adhesion > 0), np.maximum(reference, tangent), reference)
         raised = np.minimum(1.0, limit + self.reach_scale(speed) * self.rate * self.decision_interval
                             * np.maximum(limit, self.pivot))
-        runaway = creepage + self.lead * np.maximum(rise_creepage, 0.0) > self.runaway  # ahead only as it rises
+        runaway = self.runs_away(creepage, rise_creepage)
+        if hold is not None:
+            raised = np.where(hold, limit, raised)
         cut = self.cut * limit
         if rail is not None and demand is not None:
             asked = demand > 1e-9  # the rail's share of the demand, where there is a demand
@@ -329,6 +382,7 @@ class SeekingWSP(_Rule):
         return {"share": self.share, "back": self.back, "rate": self.rate, "runaway": self.runaway, "cut": self.cut,
                 "memory": self.memory, "min_rise": self.min_rise, "pivot": self.pivot,
                 "reach_speed": self.reach_speed, "spin_factor": self.spin_factor, "lead": self.lead,
+                "hold_rise": self.hold_rise,
                 "decision_interval": self.decision_interval}
 
     def describe(self) -> str:

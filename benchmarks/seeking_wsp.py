@@ -55,16 +55,19 @@ from wheelrail_env.physics.curve_generator import TRAINING_DISTRIBUTION  # noqa:
 #: below 1 the reach is in proportion to the share above the pivot), the reach speed (m/s: below it the reach is
 #: in proportion to the speed; 0, stop 25's rule, reaches alike at every speed), the spin factor (s^2/m: 0, stop
 #: 26's rule, cuts by ``cut`` alone; the validation wheelset's agents.seeking.spin_factor caps the cut at ``back``
-#: of the rail's force measured from the wheelset's spin) and the runaway test's lead (decisions: 0 tests the
-#: creepage as measured). The memory (3 s) and the least rise (0.05 %) are fixed. Stop 27's grid is centred on
-#: stop 26's choice (share 0.7, back 0.9, rate 2, pivot 1, reach speed 20 m/s, runaway 5 %, cut 0.25) and its
-#: tie (pivot 0.7). Stop 26's grid held shares 0.7/0.85, rates 2/3, pivots 0.5-1 and reach speeds 0-30 m/s: a
-#: share of 0.85 ranked below 0.7, a rate of 3 with a pivot of 1 slipped more; stop 25's held shares 0.35-0.7,
-#: backs 0.8-0.9, rates 2-4 and pivots 0.35-1: a back of 0.8 and a rate of 4 ranked below.
+#: of the rail's force measured from the wheelset's spin), the runaway test's lead (decisions: 0 tests the
+#: creepage as measured) and the hold's least rise of the rail's measured force (-, per decision: 0, stop 27's
+#: rule, reaches again at the next decision after a runaway cut). The memory (3 s) and the least rise (0.05 %)
+#: are fixed. Stop 28's grid is centred on stop 27's choice (cut 0.5, pivot 0.7, lead 1, the spin, reach speed
+#: 15 m/s) with the hold added. Stop 27's (72 settings) held cuts 0.25/0.5, pivots 0.7/1, reach speeds 15-25 m/s,
+#: the spin factor 0 or the vehicle's and leads 0-1; stop 26's held shares 0.7/0.85, rates 2/3, pivots 0.5-1 and
+#: reach speeds 0-30 m/s: a share of 0.85 ranked below 0.7, a rate of 3 with a pivot of 1 slipped more; stop
+#: 25's held shares 0.35-0.7, backs 0.8-0.9, rates 2-4 and pivots 0.35-1: a back of 0.8 and a rate of 4 ranked
+#: below.
 VALIDATION_SPIN_FACTOR = round(spin_factor(make_config().plant_params), 6)
 GRIDS = ({"share": (0.7,), "back": (0.9,), "rate": (2.0,), "runaway": (0.05,), "cut": (0.25, 0.5),
-          "pivot": (0.7, 1.0), "reach_speed": (15.0, 20.0, 25.0), "spin_factor": (0.0, VALIDATION_SPIN_FACTOR),
-          "lead": (0.0, 0.5, 1.0)},)
+          "pivot": (0.4, 0.7), "reach_speed": (15.0,), "spin_factor": (VALIDATION_SPIN_FACTOR,),
+          "lead": (0.5, 1.0), "hold_rise": (0.0, 0.0005, 0.001, 0.002)},)
 #: The stopping test's rails and runs per rail (see the module docstring).
 STOP_RAILS = 8
 STOP_RUNS = 2
@@ -77,7 +80,7 @@ PARTS = {"traction": {"mode": "traction"}, "braking": {"mode": "braking"},
          "low-speed": {"mode": "traction", "speed_range": LOW_SPEEDS, "demand_mix": (0.0, 0.0, 1.0)}}
 
 
-SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed", "spin_factor", "lead")
+SETTINGS = ("share", "back", "rate", "runaway", "cut", "pivot", "reach_speed", "spin_factor", "lead", "hold_rise")
 
 
 def part_config(part: str) -> Any:

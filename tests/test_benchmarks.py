@@ -237,10 +237,10 @@ def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp
     seeking = load_script("seeking_wsp")
     monkeypatch.setattr(seeking, "GRIDS", ({"share": (0.2, 0.35), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
                                             "cut": (0.5,), "pivot": (0.5,), "reach_speed": (20.0,),
-                                            "spin_factor": (0.0,), "lead": (1.0,)},
+                                            "spin_factor": (0.0,), "lead": (1.0,), "hold_rise": (0.0,)},
                                            {"share": (0.35,), "back": (0.9,), "rate": (1.0,), "runaway": (0.03,),
                                             "cut": (0.5,), "pivot": (0.5,), "reach_speed": (20.0,),
-                                            "spin_factor": (0.0,), "lead": (1.0,)}))
+                                            "spin_factor": (0.0,), "lead": (1.0,), "hold_rise": (0.0,)}))
     # a repeated setting: run once
     monkeypatch.setattr(seeking, "STOP_RAILS", 1)
     monkeypatch.setattr(seeking, "STOP_RUNS", 1)

@@ -20,8 +20,8 @@ from wheelrail_env.physics.params import MAX_SPEED, MIN_SPEED, PAPER_WHEELSET, R
 
 NAMES = observation_names(make_config(), drive=True)
 #: The runaway test on the creepage as measured and the cut alone (stop 26's): the hand-computed cases of the
-#: reach and the knee follow one mechanism at a time; the spin factor and the lead have their own tests.
-CUT_ALONE = {"spin_factor": 0.0, "lead": 0.0}
+#: reach and the knee follow one mechanism at a time; the spin factor, the lead and the hold have their own tests.
+CUT_ALONE = {"spin_factor": 0.0, "lead": 0.0, "hold_rise": 0.0}
 
 
 def _rule(names: tuple[str, ...] = NAMES, **settings: float) -> SeekingWSP:
@@ -207,8 +207,8 @@ def test_from_low_speed_the_lead_and_the_measured_force_each_slip_less():
     as with neither (14 against 20, 19 and 34 when written)."""
     config = make_config(speed_range=(6.0, 8.0), demand_mix=(0.0, 0.0, 1.0))
     names = observation_names(config, drive=True)
-    variants = {"chosen": {}, "no lead": {"lead": 0.0}, "no spin": {"spin_factor": 0.0},
-                "neither": {"lead": 0.0, "spin_factor": 0.0}}
+    variants = {"chosen": {}, "no lead": {"lead": 0.0}, "no spin": {"spin_factor": 0.0, "hold_rise": 0.0},
+                "neither": {"lead": 0.0, "spin_factor": 0.0, "hold_rise": 0.0}}
     events = {name: traction_metrics(run_traction(SeekingWSP(names, **settings), 128, 1_000_000, config),
                                      config)["slip_events"] for name, settings in variants.items()}
     assert events["chosen"] < min(events["no lead"], events["no spin"])
@@ -329,12 +329,67 @@ def test_a_folder_saved_without_a_spin_factor_or_lead_cuts_by_the_cut_alone(tmp_
     """Stop 26's rule had neither: loaded, it commands as it was saved."""
     folder = _rule(cut=0.25, spin_factor=0.001, lead=1.0).save(tmp_path / "stop-26")
     record = json.loads((folder / "agent.json").read_text())
-    del record["settings"]["spin_factor"], record["settings"]["lead"]
+    del record["settings"]["spin_factor"], record["settings"]["lead"], record["settings"]["hold_rise"]
     (folder / "agent.json").write_text(json.dumps(record))
     loaded = load_agent(folder)
-    assert loaded.settings() == {**record["settings"], "spin_factor": 0.0, "lead": 0.0}
+    assert loaded.settings() == {**record["settings"], "spin_factor": 0.0, "lead": 0.0, "hold_rise": 0.0}
     points = [(0.02, 0.002), (0.03, 0.06)]
     assert _limits(loaded, points)[-1] == pytest.approx(0.25)
+
+
+#: A runaway at 25 m/s, then the wheel recovering (creepage falling) while the rail's measured force, with a spin
+#: factor of 0.001 s^2/m (the rail = the two intervals' mean adhesion in use - 0.25 x the creepage's rise), rises
+#: from 0.0105 to 0.0225 and then falls to 0.01125; a decision whose creepage holds level ends the recovery.
+RECOVERY = [(0.02, 0.002), (0.03, 0.06), (0.01, 0.05), (0.01, 0.045)]
+
+
+def test_while_a_wheel_climbs_back_to_its_peak_the_command_is_held():
+    """After the runaway cut to 0.9 x 0.0105 / 0.4 of the demand, the creepage falls 1 % while the rail's force
+    rises 0.012: held (with no hold, raised by 2/s x 0.1 s x the pivot's 0.7 of the demand); then the creepage
+    falls while the force falls (the rising side, below the peak): raised by the same step."""
+    cut = 0.9 * 0.0105 / 0.4
+    holding = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001, pivot=0.7, rate=2.0)
+    np.testing.assert_allclose(_limits(holding, RECOVERY)[1:], [cut, cut, cut + 0.14], rtol=1e-5)
+    reaching = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.0, pivot=0.7, rate=2.0)
+    np.testing.assert_allclose(_limits(reaching, RECOVERY)[1:], [cut, cut + 0.14, cut + 0.28], rtol=1e-5)
+
+
+def test_the_hold_needs_a_rise_of_the_rails_force_above_its_setting():
+    """The same recovery with a hold_rise of 0.02, above the force's rise of 0.012: raised."""
+    cut = 0.9 * 0.0105 / 0.4
+    agent = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.02, pivot=0.7, rate=2.0)
+    np.testing.assert_allclose(_limits(agent, RECOVERY)[1:], [cut, cut + 0.14, cut + 0.28], rtol=1e-5)
+
+
+def test_only_a_wheel_cut_on_a_runaway_and_falling_ever_since_is_held():
+    """The creepage held level for a decision after the cut ends the recovery: a later fall with the force
+    rising is reached through (as it is without any runaway)."""
+    cut = 0.9 * 0.0105 / 0.4
+    points = [(0.02, 0.002), (0.03, 0.06), (0.01, 0.05), (0.01, 0.05), (0.01, 0.045)]
+    agent = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001, pivot=0.7, rate=2.0)
+    np.testing.assert_allclose(_limits(agent, points)[1:], [cut, cut, cut + 0.14, cut + 0.28], rtol=1e-5)
+
+
+def test_the_hold_holds_in_braking_as_in_traction():
+    holding = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001)
+    np.testing.assert_allclose(_limits(holding, RECOVERY, sign=-1.0), _limits(holding, RECOVERY), rtol=1e-6)
+
+
+def test_the_hold_needs_the_rails_measured_force():
+    with pytest.raises(AgentError, match="hold_rise"):
+        _rule(spin_factor=0.0, hold_rise=0.001)
+
+
+def test_a_folder_saved_without_a_hold_reaches_again_after_a_cut(tmp_path):
+    """Stop 27's rule had no hold_rise: loaded, it commands as it was saved."""
+    folder = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001).save(tmp_path / "stop-27")
+    record = json.loads((folder / "agent.json").read_text())
+    del record["settings"]["hold_rise"]
+    (folder / "agent.json").write_text(json.dumps(record))
+    loaded = load_agent(folder)
+    assert loaded.settings() == {**record["settings"], "hold_rise": 0.0}
+    reaching = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.0)
+    np.testing.assert_array_equal(_limits(loaded, RECOVERY), _limits(reaching, RECOVERY))
 
 
 def test_each_vehicle_gets_its_own_spin_factor():
@@ -377,6 +432,8 @@ def test_a_zero_demand_keeps_the_last_direction():
                                       {"pivot": 1.5}, {"rate": 0.0}, {"reach_speed": -1.0},
                                       {"reach_speed": float("inf")}, {"spin_factor": -0.001},
                                       {"spin_factor": 1.0}, {"lead": -0.5}, {"lead": 3.0},
+                                      {"spin_factor": 0.001, "hold_rise": -0.001},
+                                      {"spin_factor": 0.001, "hold_rise": float("nan")},
                                       {"runaway": float("nan")}, {"memory": -1.0}, {"min_rise": True}])
 def test_impossible_settings_are_refused(settings):
     with pytest.raises(AgentError, match="seeking protection"):
