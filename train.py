@@ -43,8 +43,8 @@ from wheelrail_env._output import check_output
 from wheelrail_env.errors import WheelrailError
 
 #: What --agent all trains, in this order (the WSP baselines are rules; their folders are written too).
-ALL = ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-braking", "ppo-wsp-seeking", "full-torque",
-       "reactive-wsp", "seeking-wsp", "oracle-wsp", "peak-oracle-wsp")
+ALL = ("threshold", "classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-braking", "ppo-wsp-seeking",
+       "ppo-wsp-braking-seeking", "full-torque", "reactive-wsp", "seeking-wsp", "oracle-wsp", "peak-oracle-wsp")
 
 
 def _positive(text: str) -> int:

@@ -21,12 +21,14 @@ observations, so the policy decides as it did in training (tested step for step)
 in agent.json (``"base"``) and checked on load like every other setting.
 
 * :class:`PPOSeeking` (``ppo-wsp-seeking``): on TractionControl-v0, ppo-wsp's PPO, network, penalty and budget.
-* :class:`PPOSeekingBraking` (``ppo-wsp-braking-seeking``): on BrakingControl-v0, ppo-wsp-braking's.
+* :class:`PPOSeekingBraking` (``ppo-wsp-braking-seeking``): on BrakingControl-v0, ppo-wsp-braking's, with a slide
+  penalty of 30 (stop 28).
 """
 
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar, Mapping
 
@@ -171,9 +173,17 @@ class PPOSeeking(ResidualPolicy):
     defaults = PPOTraction.defaults
 
 
+#: The reward subtracted when a braking episode of the correction ends in a slide (the environment's default is
+#: 10): chosen in stop 28 by the shipping rule on validation, between 30 and 100 (docs/agents.md, "The braking
+#: correction with a heavier slide penalty").
+BRAKING_SLIDE_PENALTY = 30.0
+
+
 class PPOSeekingBraking(ResidualPolicy):
-    """PPO correcting the seeking rule in braking (ppo-wsp-braking's settings, budget and speeds)."""
+    """PPO correcting the seeking rule in braking (ppo-wsp-braking's settings, budget and speeds), with a slide
+    penalty of :data:`BRAKING_SLIDE_PENALTY`."""
 
     kind = "ppo-wsp-braking-seeking"
     env_id = PPOBraking.env_id
-    defaults = PPOBraking.defaults
+    defaults = replace(PPOBraking.defaults, env_options={**PPOBraking.defaults.env_options,
+                                                         "termination_penalty": BRAKING_SLIDE_PENALTY})

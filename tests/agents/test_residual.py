@@ -13,8 +13,17 @@ import torch
 
 from agents import load_agent
 from agents.base import AgentError
-from agents.residual import RESIDUAL_SCALE, PPOSeeking, PPOSeekingBraking, SeekingResidual, residual_command
-from agents.seeking import SeekingWSP
+from agents.braking import BRAKING_SPEED_RANGE
+from agents.residual import (
+    BRAKING_SLIDE_PENALTY,
+    RESIDUAL_SCALE,
+    PPOSeeking,
+    PPOSeekingBraking,
+    SeekingResidual,
+    residual_command,
+)
+from agents.seeking import SeekingWSP, spin_factor
+from wheelrail_env.physics.params import REALISTIC_WHEELSET
 
 SHORT = {"episode_seconds": 1.0}
 
@@ -177,6 +186,23 @@ def test_the_shipped_correction_runs_the_rule_it_was_trained_on():
     shipped = load_agent(Path(__file__).resolve().parents[2] / "models" / "ppo-wsp-seeking")
     assert shipped.rule.pivot == 0.7 and shipped.rule.reach_speed == 0.0
     assert shipped.rule.spin_factor == 0.0 and shipped.rule.lead == 0.0
+
+
+def test_the_shipped_braking_correction_runs_stop_27s_rule_and_its_slide_penalty():
+    """models/ppo-wsp-braking-seeking (stop 28) corrects stop 27's rule (a lead of 1, the vehicle's spin, no hold),
+    trained with a slide penalty of 30 (the environment's default is 10) from 6-30 m/s."""
+    folder = Path(__file__).resolve().parents[2] / "models" / "ppo-wsp-braking-seeking"
+    shipped = load_agent(folder)
+    assert shipped.rule.lead == 1.0 and shipped.rule.spin_factor == spin_factor(REALISTIC_WHEELSET)
+    assert shipped.rule.hold_rise == 0.0 and shipped.rule.cut == 0.5 and shipped.rule.reach_speed == 15.0
+    assert "hold_rise" not in json.loads((folder / "agent.json").read_text())["settings"]["base"]
+    assert shipped.env_options["termination_penalty"] == BRAKING_SLIDE_PENALTY == 30
+    assert shipped.env_options["speed_range"] == list(BRAKING_SPEED_RANGE)
+
+
+def test_the_braking_correction_trains_with_its_slide_penalty_by_default():
+    assert PPOSeekingBraking.defaults.env_options["termination_penalty"] == BRAKING_SLIDE_PENALTY
+    assert PPOSeeking.defaults.env_options.get("termination_penalty") is None  # traction: the environment's
 
 
 def test_it_asks_for_the_decision_interval_of_its_rule(trained):

@@ -158,7 +158,7 @@ def test_pickled_payload_as_classifier_weights_is_refused(writer, tmp_path):
 # -- hashes ----------------------------------------------------------------------------------------------------
 def test_every_shipped_folder_loads_and_its_hashes_verify():
     assert {folder for folder, _ in MODEL_FILES} == {"classifier", "ppo", "dqn", "ppo-wsp", "ppo-wsp-braking",
-                                                        "ppo-wsp-seeking"}
+                                                        "ppo-wsp-braking-seeking", "ppo-wsp-seeking"}
     for folder in SHIPPED:
         record = _record(folder)
         agent = load_agent(folder)
