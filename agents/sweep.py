@@ -74,16 +74,32 @@ def expected_budget(train: dict[str, Any]) -> dict[str, Any]:
 
 
 def _check_settings(folder: Path, train: dict[str, Any]) -> None:
-    from .training import jsonable
+    """Refuse a complete run folder of a sweep whose training differs from the one asked for now: its budget,
+    and the environment options it trained on. For a policy these are the options it actually used (its class's
+    defaults under the options given, as agent.json records them), so a folder trained before a default changed
+    is refused and one given the new default as an option is not; for the other agents, the options given."""
+    from wheelrail_env.envs.config import make_config
+
+    from . import AGENTS
+    from .policies import SB3Policy
+    from .training import jsonable, policy_config
 
     record = json.loads((folder / "train_config.json").read_text())
+    agent = json.loads((folder / "agent.json").read_text())
     env_options = train.get("env_options") or {}
-    wanted = {"budget": expected_budget(train), "env_options": jsonable(env_options)}
-    found = {"budget": record.get("budget"), "env_options": record.get("env_options")}
-    if found != wanted:
+    used = agent.get("settings", {}).get("env_options")
+    cls = AGENTS.get(agent.get("kind"))
+    if isinstance(used, dict) and isinstance(cls, type) and issubclass(cls, SB3Policy):
+        wanted_options, found_options = jsonable(policy_config(cls, None, env_options).env_options), used
+        same_options = make_config(**wanted_options) == make_config(**found_options)  # a default given or left out
+    else:
+        wanted_options, found_options = jsonable(env_options), record.get("env_options")
+        same_options = wanted_options == found_options
+    wanted = {"budget": expected_budget(train), "env_options": wanted_options}
+    found = {"budget": record.get("budget"), "env_options": found_options}
+    if found["budget"] != wanted["budget"] or not same_options:
         raise SweepError(f"{folder} was trained with {found}, not the {wanted} asked for now; give another --out "
                          "or the same settings")
-    agent = json.loads((folder / "agent.json").read_text())
     base = agent.get("settings", {}).get("base")
     if isinstance(base, dict):  # a residual policy: the rule it corrects must be the rule trained now
         from .residual import base_rule

@@ -167,3 +167,38 @@ def test_a_residual_of_another_seeking_rule_is_refused_not_mixed_in(tmp_path):
     earlier = {k: v for k, v in today.items() if k != "reach_speed"}  # stop 25's record: no reach speed
     with pytest.raises(SweepError, match="seeking rule"):
         _check_settings(_residual_folder(tmp_path / "earlier", earlier), {})
+
+
+def _policy_folder(folder: Path, kind: str, given: dict, used: dict) -> Path:
+    """A complete run folder's records as a policy of ``kind`` leaves them: the options given on the command line
+    (train_config.json) and those it trained on (agent.json)."""
+    from agents.sweep import expected_budget
+
+    folder.mkdir()
+    (folder / "train_config.json").write_text(json.dumps({"budget": expected_budget({}), "env_options": given}))
+    (folder / "agent.json").write_text(json.dumps({"kind": kind, "settings": {"env_options": used}}))
+    return folder
+
+
+def test_a_policy_trained_before_its_default_changed_is_refused_not_mixed_in(tmp_path):
+    """ppo-wsp-braking-seeking's slide penalty became 30 in stop 28: a seed trained on the environment's 10 with no
+    option given is not the training a sweep without options runs now."""
+    from agents.residual import PPOSeekingBraking
+    from agents.sweep import SweepError, _check_settings
+    from agents.training import jsonable
+
+    before = {k: v for k, v in jsonable(PPOSeekingBraking.defaults.env_options).items() if k != "termination_penalty"}
+    with pytest.raises(SweepError, match="was trained with"):
+        _check_settings(_policy_folder(tmp_path / "before", "ppo-wsp-braking-seeking", {}, before), {})
+    # the same seed asked for with the penalty it had, given as an option: the same training, accepted
+    _check_settings(tmp_path / "before", {"env_options": {"termination_penalty": 10.0}})
+
+
+def test_a_policy_given_todays_default_as_an_option_is_the_same_training(tmp_path):
+    from agents.residual import PPOSeekingBraking
+    from agents.sweep import _check_settings
+    from agents.training import jsonable
+
+    used = jsonable(PPOSeekingBraking.defaults.env_options)
+    _check_settings(_policy_folder(tmp_path / "given", "ppo-wsp-braking-seeking", {"termination_penalty": 30},
+                                   used), {})
