@@ -174,8 +174,9 @@ class PPOSeeking(ResidualPolicy):
 
 
 #: The reward subtracted when a braking episode of the correction ends in a slide (the environment's default is
-#: 10): chosen in stop 28 by the shipping rule on validation, between 30 and 100 (docs/agents.md, "The braking
-#: correction with a heavier slide penalty").
+#: 10): the penalty of the stop-28 sweep that passed the shipping rule on validation (30 passed with 2 slides in
+#: 320 episodes, 100 failed with 3, stop 27's 10 with 4); held out it changed neither the slides nor the stop
+#: measurably (docs/agents.md, "The braking correction with a heavier slide penalty").
 BRAKING_SLIDE_PENALTY = 30.0
 
 

@@ -95,18 +95,20 @@ utilisation (0.897 against 0.879) at 35 validation events against stop 26's 32 a
 
 A hold while the wheel climbs back (stop 28; off by default). Braking from 20 to 5 m/s under 0.15 on a validation
 rail whose force falls by a third past its peak (an exponential curve, peak 0.039 at 0.58 % creepage), the rule sat
-at 3.7-6.5 % creepage (its 10th to 90th percentiles) for the whole stop, at 0.63 of the peak's force, and stopped
-57 % longer than the ideal (the conventional rule 42 %): after each runaway cut the next decision's reach (0.14 of
-the demand, 0.021 of adhesion) raised the torque above the rail's force at the creepage it had reached, before the
-wheel had climbed back past the peak. ``hold_rise`` holds the share instead of reaching while a wheel cut on a
-runaway still recovers (its creepage falling at every decision since) and the rail's measured force rises by more
-than ``hold_rise`` a decision (:meth:`SeekingWSP.holds`): the falling side of the curve, climbing back to its peak.
-Where the force stays level as the creepage falls (a curve that falls little past its peak), it reaches as before.
-On the choice's 16 validation stopping runs a hold_rise of 0.001 stops 12.6 % longer than the ideal against 15.9 %
-(that rail 40 % against 57 %), every run stopped. But on the validation episodes from the environment's 15-30 m/s
-the hold delivers 0.007-0.010 less (the held share waits below the peak while the wheel settles), and stop 28's
-grid (32 settings: the hold 0 to 0.002, with cuts, pivots and leads around stop 27's choice) chose stop 27's
-settings again, without the hold: the choice reads the utilisation and asks only that every stopping run stop.
+at 3.2-6.2 % creepage (its 10th to 90th percentiles; median 4.8 %) for the whole stop, at 0.65 of the peak's force,
+and stopped 57 % longer than the ideal (the conventional rule 42 %): after each runaway cut the next decision's
+reach (0.14 of the demand at 15 m/s and above, 0.021 of adhesion, in proportion to the speed below) raised the
+torque above the rail's force at the creepage it had reached, before the wheel had climbed back past the peak.
+``hold_rise`` holds the share instead of reaching while a wheel cut on a runaway still recovers (its creepage
+falling at every decision since) and the rail's measured force rises by more than ``hold_rise`` a decision
+(:meth:`SeekingWSP.holds`): the falling side of the curve, climbing back to its peak. Where the force stays level
+as the creepage falls (a curve that falls little past its peak), it reaches as before. On the choice's 16
+validation stopping runs a hold_rise of 0.001 stops 12.3 % longer than the ideal against 15.9 % (that rail 38 %
+against 57 %), every run stopped (``python benchmarks/stopping_trace.py``). But on the validation episodes from the
+environment's 15-30 m/s the hold delivers 0.007-0.010 less (the held share waits below the peak while the wheel
+settles), and stop 28's grid (32 settings: the hold 0 to 0.002, with cuts, pivots and leads around stop 27's
+choice) chose stop 27's settings again, without the hold: the choice reads the utilisation and asks only that every
+stopping run stop.
 
 Signed in the demand's direction, it protects in braking as in traction. It knows nothing about the rail but what
 the drive measures; its settings (below) were chosen on training-condition validation episodes by

@@ -259,6 +259,29 @@ def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp
     assert "| reactive-wsp |" in capsys.readouterr().out
 
 
+def test_stopping_trace_runs_each_rule_on_the_validation_rails_and_traces_one(tmp_path, capsys):
+    trace = load_script("stopping_trace")
+    out = tmp_path / "trace"
+    assert trace.main(["--runs", "1", "--rails", "1", "--hold-rise", "0.001", "--out", str(out)]) == 0
+    report = json.loads((out / "stopping_trace.json").read_text())
+    names = ["reactive-wsp", "seeking-wsp", "seeking-wsp, hold_rise 0.001"]
+    assert list(report["stopping"]) == list(report["trace"]) == names
+    assert report["rules"]["seeking-wsp, hold_rise 0.001"] == {**report["rules"]["seeking-wsp"], "hold_rise": 0.001}
+    rail = report["settings"]["rails"][0]
+    assert report["settings"]["traced_rail"] == rail and TRAINING_DISTRIBUTION.could_draw(
+        load_script("seeking_wsp").stopping_rails(report["settings"]["first_seed"], 1)[0])
+    figures = report["trace"]["seeking-wsp"]
+    assert figures["creepage_p10_percent"] <= figures["creepage_median_percent"] <= figures["creepage_p90_percent"]
+    assert 0 < figures["share_of_peak"] <= 1.0
+    assert f"| {rail} |" in capsys.readouterr().out
+
+
+def test_stopping_trace_refuses_a_hold_outside_its_range(tmp_path):
+    with pytest.raises(SystemExit):
+        load_script("stopping_trace").main(["--hold-rise", "1.5", "--out", str(tmp_path / "trace")])
+    assert not (tmp_path / "trace").exists()
+
+
 def test_seeking_wsp_stopping_rails_are_low_adhesion_training_draws():
     seeking = load_script("seeking_wsp")
     rails = seeking.stopping_rails(1_000_000, 3)

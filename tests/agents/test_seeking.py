@@ -371,8 +371,39 @@ def test_only_a_wheel_cut_on_a_runaway_and_falling_ever_since_is_held():
 
 
 def test_the_hold_holds_in_braking_as_in_traction():
-    holding = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001)
-    np.testing.assert_allclose(_limits(holding, RECOVERY, sign=-1.0), _limits(holding, RECOVERY), rtol=1e-6)
+    cut = 0.9 * 0.0105 / 0.4
+    holding = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001, pivot=0.7, rate=2.0)
+    np.testing.assert_allclose(_limits(holding, RECOVERY, sign=-1.0)[1:], [cut, cut, cut + 0.14], rtol=1e-5)
+
+
+def test_a_creepage_that_stops_falling_is_not_held():
+    """After a runaway at 7 % the creepage falls 1 % while the rail's force rises (0.008 to 0.0225): held; then it
+    holds level at 6 % while the force still rises (to 0.025): the wheel no longer climbs, so raised, by 2/s x
+    0.1 s x the pivot's 0.7 of the demand."""
+    cut = 0.9 * 0.008 / 0.4
+    points = [(0.02, 0.002), (0.03, 0.07), (0.01, 0.06), (0.04, 0.06)]
+    agent = _rule(runaway=0.065, cut=0.5, spin_factor=0.001, hold_rise=0.001, pivot=0.7, rate=2.0)
+    np.testing.assert_allclose(_limits(agent, points)[1:], [cut, cut, cut + 0.14], rtol=1e-5)
+
+
+def test_the_hold_needs_a_fall_of_more_than_the_least_rise():
+    agent = _rule(spin_factor=0.001, hold_rise=0.001, min_rise=0.0005)
+    held = agent.holds(np.array([True, True, False, True]), np.array([-0.0004, -0.0006, -0.0006, -0.0006]),
+                       np.array([0.01, 0.01, 0.01, 0.0009]))
+    np.testing.assert_array_equal(held, [False, True, False, False])
+
+
+def test_an_episode_start_ends_a_recovery():
+    """A row that restarts in the middle of a recovery starts without one (its state, and its commands, are a
+    fresh rule's)."""
+    agent = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001)
+    fresh = _rule(runaway=0.05, cut=0.5, spin_factor=0.001, hold_rise=0.001)
+    _limits(agent, RECOVERY[:2])  # cut on a runaway: recovering
+    assert agent._recovering.all()
+    restarted = [(float(agent.predict(_observation(a, s), episode_start=i == 0).reshape(-1)[0]) + 1) / 2
+                 for i, (a, s) in enumerate(RECOVERY[2:])]
+    np.testing.assert_array_equal(restarted, _limits(fresh, RECOVERY[2:]))
+    assert not agent._recovering.any()
 
 
 def test_the_hold_needs_the_rails_measured_force():
