@@ -11,8 +11,11 @@ folder train.py writes for one run, written whole or not at all. Tune's own reco
   where it cannot see it.
 * **Resuming.** A (kind, seed) whose run folder is complete (run.json present and every file matching its
   hash, :func:`wheelrail_env._output.verify_run`) is skipped: rerunning the command (or ``--resume``) redoes
-  only the missing ones. A complete folder trained with another budget or other environment options, or a
-  residual policy that corrects another seeking rule than this version's, is an error, not silently mixed in.
+  only the missing ones. A complete folder trained with another budget or other environment options (for a
+  policy, the options it trained on: its class's defaults under those given, so a seed trained before a default
+  changed is refused), or a residual policy that corrects another seeking rule than this version's, is an error,
+  not silently mixed in. (The policy's own settings, its algorithm's keywords and budget defaults, are not
+  compared.)
 * **Failures.** A trial that raises, or whose worker dies, is reported with its error by :func:`run_sweep`
   (its folder stays as it was: absent, or the previous complete run); an interrupted sweep (Ctrl-C) reports
   the trials it did not finish. Nothing is silently missing: the summary lists the seeds it has per agent.
@@ -79,6 +82,7 @@ def _check_settings(folder: Path, train: dict[str, Any]) -> None:
     defaults under the options given, as agent.json records them), so a folder trained before a default changed
     is refused and one given the new default as an option is not; for the other agents, the options given."""
     from wheelrail_env.envs.config import make_config
+    from wheelrail_env.errors import ConfigError
 
     from . import AGENTS
     from .policies import SB3Policy
@@ -91,7 +95,11 @@ def _check_settings(folder: Path, train: dict[str, Any]) -> None:
     cls = AGENTS.get(agent.get("kind"))
     if isinstance(used, dict) and isinstance(cls, type) and issubclass(cls, SB3Policy):
         wanted_options, found_options = jsonable(policy_config(cls, None, env_options).env_options), used
-        same_options = make_config(**wanted_options) == make_config(**found_options)  # a default given or left out
+        try:
+            same_options = make_config(**wanted_options) == make_config(**found_options)  # a default given or not
+        except ConfigError as error:
+            raise SweepError(f"{folder} records environment options this version cannot build ({error}); give "
+                             "another --out") from None
     else:
         wanted_options, found_options = jsonable(env_options), record.get("env_options")
         same_options = wanted_options == found_options

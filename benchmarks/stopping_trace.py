@@ -7,8 +7,8 @@ choice) with the conventional rule (reactive-wsp), the seeking rule as chosen (a
 the same rule with each --hold-rise, and prints each one's stopping-distance extension per rail. On --rail (by
 default the rail where the chosen rule is furthest behind the conventional one) it also traces the runs: the axle
 creepage's 10th, 50th and 90th percentiles over the braking (to the stop speed) and the force delivered as a share
-of the rail's peak. This is the trace of docs/agents.md, "A hold while the wheel climbs back (stop 28)". Writes
-stopping_trace.json (every figure) in --out, whole or not at all.
+of the rail's peak. This is the trace of docs/agents.md, "A hold while the wheel climbs back (stop 28; tried, not
+chosen)". Writes stopping_trace.json (every figure) in --out, whole or not at all.
 
     python benchmarks/stopping_trace.py [--runs 2] [--hold-rise 0.0005 0.001 0.002] [--out runs/stopping-trace]
 """
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -47,6 +48,17 @@ def rules(hold_rises: list[float]) -> dict[str, Agent]:
         found[f"seeking-wsp, hold_rise {rise:g}"] = type(chosen)(chosen.feature_names,
                                                                   **{**chosen.settings(), "hold_rise": rise})
     return found
+
+
+def behind_by(seeking: float | None, reactive: float | None) -> float:
+    """How far the seeking rule's stopping-distance extension on a rail is behind the conventional rule's (-): a
+    rail where the seeking rule stopped no run is furthest behind (inf), one where only the conventional rule
+    stopped none is not behind at all (-inf)."""
+    if seeking is None:
+        return math.inf
+    if reactive is None:
+        return -math.inf
+    return seeking - reactive
 
 
 def trace(agent: Agent, curve: CreepCurve, runs: int, seed: int) -> dict[str, float]:
@@ -91,16 +103,16 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     first = run_block("validation", 0, 256).start  # the seeds of benchmarks/seeking_wsp.py's stopping test
     rails = stopping_rails(first)[:args.rails]
+    names = [c.name for c in rails]
+    if args.rail is not None and args.rail not in names:
+        parser.error(f"--rail {args.rail!r} is not one of the validation stopping rails: {', '.join(names)}")
     agents = rules(args.hold_rise)
     stopping = {name: run_stopping(agent, rails, args.runs, first, make_config(mode="braking"), split="train")
                 for name, agent in agents.items()}
     extension = {name: {rail: found["curves"][rail]["stopping_distance_extension"] for rail in found["curves"]}
                  for name, found in stopping.items()}
-    names = [c.name for c in rails]
-    if args.rail is not None and args.rail not in names:
-        parser.error(f"--rail {args.rail!r} is not one of the validation stopping rails: {', '.join(names)}")
-    behind = args.rail or max(names, key=lambda rail: (extension["seeking-wsp"][rail] or np.inf)
-                              - (extension["reactive-wsp"][rail] or 0.0))
+    behind = args.rail or max(names, key=lambda rail: behind_by(extension["seeking-wsp"][rail],
+                                                                extension["reactive-wsp"][rail]))
     curve = rails[names.index(behind)]
     traced = {name: trace(agents[name], curve, args.runs, first) for name in agents}
     print("stopping-distance extension over the ideal, validation stopping rails (training draws), "

@@ -262,24 +262,37 @@ def test_seeking_wsp_scores_the_grid_and_the_conventional_rule_on_validation(tmp
 def test_stopping_trace_runs_each_rule_on_the_validation_rails_and_traces_one(tmp_path, capsys):
     trace = load_script("stopping_trace")
     out = tmp_path / "trace"
-    assert trace.main(["--runs", "1", "--rails", "1", "--hold-rise", "0.001", "--out", str(out)]) == 0
+    assert trace.main(["--runs", "1", "--rails", "2", "--hold-rise", "0.001", "--out", str(out)]) == 0
     report = json.loads((out / "stopping_trace.json").read_text())
     names = ["reactive-wsp", "seeking-wsp", "seeking-wsp, hold_rise 0.001"]
     assert list(report["stopping"]) == list(report["trace"]) == names
     assert report["rules"]["seeking-wsp, hold_rise 0.001"] == {**report["rules"]["seeking-wsp"], "hold_rise": 0.001}
-    rail = report["settings"]["rails"][0]
-    assert report["settings"]["traced_rail"] == rail and TRAINING_DISTRIBUTION.could_draw(
-        load_script("seeking_wsp").stopping_rails(report["settings"]["first_seed"], 1)[0])
+    rails = report["settings"]["rails"]
+    assert rails == [c.name for c in load_script("seeking_wsp").stopping_rails(report["settings"]["first_seed"], 2)]
+    extension = {name: found["curves"] for name, found in report["stopping"].items()}
+    gap = {rail: extension["seeking-wsp"][rail]["stopping_distance_extension"]
+           - extension["reactive-wsp"][rail]["stopping_distance_extension"] for rail in rails}
+    assert report["settings"]["traced_rail"] == max(gap, key=gap.get)  # where the chosen rule is furthest behind
+    rail = report["settings"]["traced_rail"]
     figures = report["trace"]["seeking-wsp"]
     assert figures["creepage_p10_percent"] <= figures["creepage_median_percent"] <= figures["creepage_p90_percent"]
     assert 0 < figures["share_of_peak"] <= 1.0
     assert f"| {rail} |" in capsys.readouterr().out
 
 
-def test_stopping_trace_refuses_a_hold_outside_its_range(tmp_path):
-    with pytest.raises(SystemExit):
-        load_script("stopping_trace").main(["--hold-rise", "1.5", "--out", str(tmp_path / "trace")])
+def test_stopping_trace_refuses_a_hold_outside_its_range_or_an_unknown_rail_before_any_run(tmp_path, monkeypatch):
+    trace = load_script("stopping_trace")
+    monkeypatch.setattr(trace, "run_stopping", lambda *args, **kwargs: pytest.fail("ran before refusing"))
+    for arguments in (["--hold-rise", "1.5"], ["--rail", "no-such-rail"]):
+        with pytest.raises(SystemExit):
+            trace.main([*arguments, "--out", str(tmp_path / "trace")])
     assert not (tmp_path / "trace").exists()
+
+
+def test_stopping_trace_ranks_a_rail_the_seeking_rule_never_stopped_furthest_behind():
+    behind_by = load_script("stopping_trace").behind_by
+    assert behind_by(None, 0.2) == float("inf") and behind_by(0.3, None) == float("-inf")
+    assert behind_by(0.0, 0.1) == pytest.approx(-0.1) and behind_by(0.5, 0.4) == pytest.approx(0.1)
 
 
 def test_seeking_wsp_stopping_rails_are_low_adhesion_training_draws():

@@ -202,3 +202,11 @@ def test_a_policy_given_todays_default_as_an_option_is_the_same_training(tmp_pat
     used = jsonable(PPOSeekingBraking.defaults.env_options)
     _check_settings(_policy_folder(tmp_path / "given", "ppo-wsp-braking-seeking", {"termination_penalty": 30},
                                    used), {})
+
+
+def test_a_policy_folder_recording_options_this_version_cannot_build_is_named(tmp_path):
+    from agents.sweep import SweepError, _check_settings
+
+    folder = _policy_folder(tmp_path / "old", "ppo-wsp-braking-seeking", {}, {"windw": 1.0})
+    with pytest.raises(SweepError, match="old.*cannot build"):
+        _check_settings(folder, {})
