@@ -295,14 +295,14 @@ class SeekingWSP(_Rule):
         if self.spin_factor > 0:  # over the two intervals that the differences of interval means span
             rail = d * self.rail_adhesion(0.5 * (torque_ratio + self._torque_ratio) * ADHESION_REFERENCE, creepage,
                                           rise_creepage, speed, speed - self._speed_before)
-            if self.hold_rise > 0:
+            if self.hold_rise > 0:  # the hold's state, kept only where it is read
                 hold = self.holds(self._recovering, d * rise_creepage, rail - self._rail_before)
-            self._rail_before = rail
+                self._rail_before = rail
+                self._recovering = self.runs_away(d * creepage, d * rise_creepage) | (
+                    self._recovering & (d * rise_creepage < -self.min_rise))
         self._limit, self._reference = self.update(
             self._limit, self._reference, d * (torque_ratio - self._torque_ratio) * ADHESION_REFERENCE,
             d * rise_creepage, d * creepage, speed, rail=rail, demand=d * demand * ADHESION_REFERENCE, hold=hold)
-        self._recovering = self.runs_away(d * creepage, d * rise_creepage) | (
-            self._recovering & (d * rise_creepage < -self.min_rise))
         self._limit[start], self._reference[start], self._recovering[start] = 1.0, 0.0, False
         self._torque_ratio, self._creepage, self._speed_before = torque_ratio, creepage, speed
         actions = self._action(self._limit)
